@@ -1,0 +1,1 @@
+"""The `tdl` command line: a thin layer over tdl_core, the generator, the runtime and the simulator."""

@@ -1,0 +1,68 @@
+"""`tdl check PATH...`: gcc-style diagnostics (1-based) or JSON, exit 1 on any error."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from tdl_core import Diagnostic, Severity, load_workspace
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("paths", nargs="+", metavar="PATH", help=".tdl files or folders (searched recursively)")
+    p.add_argument("--format", choices=["text", "json"], default="text")
+    p.add_argument("--no-hints", action="store_true", help="do not print hints (e.g. unused actions)")
+
+
+def display_path(path: str) -> str:
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:
+        return path
+    return rel if not rel.startswith("..") else path
+
+
+def as_json(d: Diagnostic) -> dict:
+    return {"file": display_path(d.file), "line": d.range.start.line + 1, "column": d.range.start.column + 1,
+            "end_line": d.range.end.line + 1, "end_column": d.range.end.column + 1,
+            "severity": d.severity.value, "code": d.code, "message": d.message}
+
+
+def as_text(d: Diagnostic) -> str:
+    return (f"{display_path(d.file)}:{d.range.start.line + 1}:{d.range.start.column + 1}: "
+            f"{d.severity.value}: {d.message} [{d.code}]")
+
+
+def collect(paths: list[str], hints: bool = True):
+    ws, load_errors = load_workspace(paths)
+    diags = ws.all_diagnostics()
+    if not hints:
+        diags = [d for d in diags if d.severity is not Severity.HINT]
+    return ws, load_errors, diags
+
+
+def report(ws, load_errors, diags, fmt: str, out=sys.stdout) -> int:
+    """Print diagnostics; return 1 if any error (or unreadable input), else 0."""
+    if fmt == "json":
+        rows = [as_json(d) for d in diags]
+        rows += [{"file": e.path, "line": 0, "column": 0, "end_line": 0, "end_column": 0, "severity": "error",
+                  "code": "TDL000", "message": e.message} for e in load_errors]
+        json.dump(rows, out, indent=2)
+        out.write("\n")
+    else:
+        for e in load_errors:
+            print(f"{e.path}: error: {e.message} [TDL000]", file=out)
+        for d in diags:
+            print(as_text(d), file=out)
+        counts = {s: sum(1 for d in diags if d.severity is s) for s in Severity}
+        errors = counts[Severity.ERROR] + len(load_errors)
+        print(f"{len(ws.files)} file(s) checked: {errors} error(s), {counts[Severity.WARNING]} warning(s), "
+              f"{counts[Severity.INFORMATION] + counts[Severity.HINT]} note(s)", file=out)
+    return 1 if load_errors or any(d.is_error for d in diags) else 0
+
+
+def run(args: argparse.Namespace) -> int:
+    ws, load_errors, diags = collect(args.paths, hints=not args.no_hints)
+    return report(ws, load_errors, diags, args.format)

@@ -1,0 +1,53 @@
+"""`tdl check | build | allocate | sim`.
+
+Each subcommand lives in its own module and registers itself here; the parsing of arguments is the
+only thing this file does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# subcommand -> (module, help). Each module has add_arguments(parser) and run(args) -> int.
+SUBCOMMANDS = {
+    "check": ("tdl_cli.check", "check .tdl files and folders and print diagnostics"),
+    "build": ("generator.cli", "generate one ROS 2 package per robot and the mission bundle"),
+    "allocate": ("runtime.allocation.cli", "allocate composite tasks of an instance to robots"),
+    "sim": ("sim.cli", "build, then run the mission in the PyBullet simulation"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tdl", description="Task Definition Language toolchain")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name, (module, help_text) in SUBCOMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        try:
+            mod = importlib.import_module(module)
+        except ImportError as e:  # a part not installed here: say so when used, not at every start
+            p.set_defaults(_missing=f"'tdl {name}' is unavailable: {e}")
+            continue
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "_missing", None):
+        print(f"tdl: {args._missing}", file=sys.stderr)
+        return 2
+    try:
+        return int(args._run(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

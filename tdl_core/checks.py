@@ -1,0 +1,407 @@
+"""Checks: embedded code (per document) and cross-references (per workspace)."""
+
+from __future__ import annotations
+
+import ast
+import difflib
+import re
+import warnings
+from collections import defaultdict
+from typing import TYPE_CHECKING, Iterable
+
+import yaml
+
+from .diagnostics import Diagnostic, Related, Severity, diag
+from .model import CodeBlock, CompositeTask, Document, Robot
+from .text import Position, Range
+
+if TYPE_CHECKING:
+    from .workspace import Workspace
+
+
+# ---------------------------------------------------------------------------- embedded code
+
+def _code_range(block: CodeBlock, line0: int, col0: int, line1: int | None = None, col1: int | None = None) -> Range:
+    sl, sc = block.source_position(line0, col0)
+    if line1 is None or col1 is None:
+        el, ec = sl, sc + 1
+    else:
+        el, ec = block.source_position(line1, col1)
+        if (el, ec) <= (sl, sc):
+            el, ec = sl, sc + 1
+    return Range(Position(sl, sc), Position(el, ec))
+
+
+def check_python(block: CodeBlock, file: str) -> list[Diagnostic]:
+    """TDL201: a syntax error in a Python block, at its exact place in the .tdl file.
+
+    `ast.parse` is used (not `compile`): a simple action is a function body, so `return` is legal.
+    """
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # invalid escape sequences etc. are Python's business
+            ast.parse(block.dedented, filename=file)
+    except SyntaxError as e:
+        line = (e.lineno or 1) - 1
+        col = max((e.offset or 1) - 1, 0)
+        end_line = (e.end_lineno - 1) if e.end_lineno else None
+        end_col = (e.end_offset - 1) if e.end_offset and e.end_offset > 0 else None
+        msg = e.msg or "invalid syntax"
+        return [diag("TDL201", f"Python: {msg}", file, _code_range(block, line, col, end_line, end_col))]
+    except (ValueError, RecursionError, MemoryError) as e:  # e.g. null bytes, absurd nesting
+        return [diag("TDL201", f"Python: {e}", file, block.range)]
+    return []
+
+
+def yaml_source(block: CodeBlock) -> str:
+    """The YAML text of a Parameters block: tabs in indentation (illegal in YAML) become spaces."""
+    out = []
+    for ln in block.dedented.split("\n"):
+        body = ln.lstrip("\t ")
+        lead = ln[: len(ln) - len(body)]
+        out.append(lead.replace("\t", "    ") + body)
+    return "\n".join(out)
+
+
+def load_parameters(block: CodeBlock) -> tuple[object, str | None, tuple[int, int] | None]:
+    """Parse a Parameters block. Returns (value, error message, error (line, column) in `dedented`)."""
+    try:
+        return yaml.safe_load(yaml_source(block)), None, None
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        where = (mark.line, mark.column) if mark else (0, 0)
+        return None, f"{e.problem or e.context or 'invalid YAML'}", where
+    except yaml.YAMLError as e:
+        return None, str(e), (0, 0)
+
+
+def check_yaml(block: CodeBlock, file: str) -> list[Diagnostic]:
+    value, error, where = load_parameters(block)
+    if error is not None:
+        line, col = where or (0, 0)
+        lines = block.dedented.split("\n")
+        line = min(line, len(lines) - 1)
+        # Map the column back through the tab expansion of yaml_source.
+        raw = lines[line]
+        lead = raw[: len(raw) - len(raw.lstrip("\t "))]
+        expanded = lead.replace("\t", "    ")
+        if col <= len(expanded):
+            c, w = 0, 0
+            while c < len(lead) and w < col:
+                w += 4 if lead[c] == "\t" else 1
+                c += 1
+            col = c
+        else:
+            col = col - len(expanded) + len(lead)
+        return [diag("TDL202", f"YAML: {error}", file, _code_range(block, line, col))]
+    if value is not None and not isinstance(value, dict):
+        return [diag("TDL202", "YAML: parameters must be a mapping of names to values", file, block.range)]
+    return []
+
+
+NODE_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+TOPIC_TOKEN_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$|^\{[A-Za-z_][A-Za-z0-9_]*\}$")
+PACKAGE_RE = re.compile(r"^[a-z][a-z0-9_]*$")
+
+
+def topic_name_problem(name: str) -> str | None:
+    """Why `name` is not a valid ROS 2 topic name (design.ros2.org/articles/topic_and_service_names)."""
+    if not name:
+        return "must not be empty"
+    if name.endswith("/") and name != "/":
+        return "must not end with '/'"
+    if "//" in name:
+        return "must not contain '//'"
+    body = name
+    if body.startswith("~"):
+        body = body[1:]
+        if body and not body.startswith("/"):
+            return "'~' must be followed by '/'"
+    body = body.lstrip("/")
+    for token in body.split("/"):
+        if not token:
+            continue
+        if token[0].isdigit():
+            return f"token {token!r} must not start with a digit"
+        if not TOPIC_TOKEN_RE.match(token):
+            return f"token {token!r} may only hold letters, digits and '_'"
+    return None
+
+
+def check_document(doc: Document) -> list[Diagnostic]:
+    """Per-document checks that need no other file: embedded code, ROS names, duplicates in a robot."""
+    out: list[Diagnostic] = []
+    f = doc.file
+    for robot in doc.robots:
+        if not NODE_NAME_RE.match(robot.name):
+            out.append(diag("TDL203", f"robot name {robot.name!r} is not a valid ROS 2 namespace", f, robot.name_range))
+        if robot.setup:
+            out.extend(check_python(robot.setup, f))
+        seen: dict[str, object] = {}
+        for action in robot.simple_actions:
+            if action.name in seen:
+                out.append(diag("TDL101", f"simple action {action.name!r} is defined twice in robot {robot.name!r}",
+                                f, action.name_range,
+                                related=(Related(f, seen[action.name].name_range, "first definition"),)))
+            else:
+                seen[action.name] = action
+            names = [p.name for p in action.parameters]
+            for i, p in enumerate(action.parameters):
+                if p.name in names[:i]:
+                    out.append(diag("TDL101", f"parameter {p.name!r} appears twice", f, p.range))
+            if action.code:
+                out.extend(check_python(action.code, f))
+        nodes: dict[str, object] = {}
+        for node in robot.ros_nodes:
+            if node.name in nodes:
+                out.append(diag("TDL101", f"ROS node {node.name!r} is defined twice in robot {robot.name!r}",
+                                f, node.name_range,
+                                related=(Related(f, nodes[node.name].name_range, "first definition"),)))
+            else:
+                nodes[node.name] = node
+            if node.is_custom:
+                if not NODE_NAME_RE.match(node.name):
+                    out.append(diag("TDL203", f"{node.name!r} is not a valid ROS 2 node name", f, node.name_range))
+                if node.code:
+                    out.extend(check_python(node.code, f))
+            else:
+                if not PACKAGE_RE.match(node.name):
+                    out.append(diag("TDL203", f"{node.name!r} is not a valid ROS 2 package name "
+                                              "(lower case letters, digits and '_', starting with a letter)",
+                                    f, node.name_range))
+                if node.node_name is not None and not NODE_NAME_RE.match(node.node_name):
+                    out.append(diag("TDL203", f"{node.node_name!r} is not a valid ROS 2 node name "
+                                              "(letters, digits and '_', not starting with a digit)",
+                                    f, node.node_name_range))
+                if node.parameters:
+                    out.extend(check_yaml(node.parameters, f))
+        for topic in robot.published_data:
+            problem = topic_name_problem(topic.topic)
+            if problem:
+                out.append(diag("TDL203", f"topic {topic.topic!r} is not a valid ROS 2 topic name: {problem}",
+                                f, topic.topic_range))
+    for ct in doc.composite_tasks:
+        tasks: dict[str, object] = {}
+        for t in ct.tasks:
+            if t.name in tasks:
+                out.append(diag("TDL101", f"task {t.name!r} is defined twice in composite task {ct.name!r}",
+                                f, t.name_range, related=(Related(f, tasks[t.name].name_range, "first definition"),)))
+            else:
+                tasks[t.name] = t
+    return out
+
+
+# ---------------------------------------------------------------------------- cross-references
+
+def _accepts(action_arity: int, ref_count: int) -> bool:
+    return action_arity == ref_count
+
+
+def check_workspace(ws: "Workspace") -> list[Diagnostic]:
+    """Checks that relate files: duplicates across files, references, allocation feasibility."""
+    out: list[Diagnostic] = []
+    # TDL101 robots and composite tasks across the workspace
+    for kind, groups in (("robot", ws.robots_by_name), ("composite task", ws.composites_by_name)):
+        for name, items in groups.items():
+            for dup in items[1:]:
+                first = items[0]
+                out.append(diag("TDL101", f"{kind} {name!r} is defined more than once", dup.file, dup.name_range,
+                                related=(Related(first.file, first.name_range, "first definition"),)))
+    for ct in ws.composite_tasks():
+        out.extend(check_composite(ws, ct))
+    # TDL301 unused actions (only meaningful when the workspace defines tasks at all)
+    if any(True for _ in ws.composite_tasks()):
+        used = ws.referenced_action_names()
+        for robot in ws.robots():
+            for action in robot.simple_actions:
+                if action.name not in used:
+                    out.append(diag("TDL301", f"simple action {action.name!r} is used by no task",
+                                    robot.file, action.name_range))
+    return out
+
+
+def check_composite(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:
+    out: list[Diagnostic] = []
+    f = ct.file
+    ids: dict[str, object] = {}
+    for _, ref in ct.refs():
+        if ref.id is not None:
+            if ref.id in ids:
+                out.append(diag("TDL105", f"id {ref.id!r} is used twice in composite task {ct.name!r}", f,
+                                ref.id_range, related=(Related(f, ids[ref.id].id_range, "first use"),)))
+            else:
+                ids[ref.id] = ref
+    names = ws.action_names()
+    for task, ref in ct.refs():
+        impls = ws.implementations(ref.name)
+        if not impls:
+            close = difflib.get_close_matches(ref.name, names, n=3, cutoff=0.6)
+            hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+            out.append(diag("TDL102", f"no robot implements simple action {ref.name!r}{hint}", f, ref.name_range,
+                            data={"name": ref.name, "suggestions": close,
+                                  "arguments": list(ref.positional) or [f"arg{i + 1}" for i in range(len(ref.args))]}))
+        elif not any(_accepts(a.arity, ref.argument_count) for _, a in impls):
+            sigs = sorted({f"{a.signature} in {r.name}" for r, a in impls})
+            out.append(diag("TDL103", f"{ref.name!r} is given {ref.argument_count} argument(s), but every "
+                                      f"implementation takes another number: {', '.join(sigs)}",
+                            f, ref.args_range or ref.name_range))
+        for after, rng in zip(ref.after, ref.after_ranges):
+            if after not in ids:
+                close = difflib.get_close_matches(after, list(ids), n=3, cutoff=0.5)
+                hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+                out.append(diag("TDL104", f"after({after!r}) names no id in composite task {ct.name!r}{hint}",
+                                f, rng, data={"suggestions": close}))
+    out.extend(_check_sync(ct))
+    out.extend(_check_cycles(ct))
+    out.extend(_check_allocatable(ws, ct))
+    return out
+
+
+def _check_sync(ct: CompositeTask) -> list[Diagnostic]:
+    out = []
+    groups: dict[int, list] = defaultdict(list)
+    for task, ref in ct.refs():
+        if ref.sync is not None:
+            groups[ref.sync].append((task, ref))
+    for n, members in groups.items():
+        if len(members) == 1:
+            out.append(diag("TDL109", f"sync({n}) has a single member: nothing to synchronise with",
+                            ct.file, members[0][1].sync_range))
+        per_task: dict[str, list] = defaultdict(list)
+        for task, ref in members:
+            per_task[task.name].append(ref)
+        for task_name, refs in per_task.items():
+            for ref in refs[1:]:
+                out.append(diag("TDL109", f"sync({n}) appears twice in task {task_name!r}: one robot cannot "
+                                          "wait for itself", ct.file, ref.sync_range, severity=Severity.ERROR))
+    return out
+
+
+def _check_cycles(ct: CompositeTask) -> list[Diagnostic]:
+    """TDL106: the `after` edges, each task's sequence, and sync groups (merged nodes) form a cycle."""
+    refs = [ref for _, ref in ct.refs()]
+    index = {id(r): i for i, r in enumerate(refs)}
+    parent = list(range(len(refs)))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    by_sync: dict[int, int] = {}
+    for i, r in enumerate(refs):
+        if r.sync is not None:
+            if r.sync in by_sync:
+                parent[find(i)] = find(by_sync[r.sync])
+            else:
+                by_sync[r.sync] = i
+    by_id = {r.id: i for i, r in enumerate(refs) if r.id is not None}
+    edges: dict[int, set[int]] = defaultdict(set)
+    for task in ct.tasks:
+        for a, b in zip(task.actions, task.actions[1:]):
+            u, v = find(index[id(a)]), find(index[id(b)])
+            if u != v:
+                edges[u].add(v)
+    for i, r in enumerate(refs):
+        for after in r.after:
+            if after in by_id:
+                u, v = find(by_id[after]), find(i)
+                if u != v:
+                    edges[u].add(v)
+                else:
+                    edges[u].add(u)
+    # Find one cycle with an iterative DFS.
+    color: dict[int, int] = {}
+    for root in sorted({find(i) for i in range(len(refs))}):
+        if color.get(root):
+            continue
+        stack = [(root, iter(sorted(edges.get(root, ()))))]
+        path = [root]
+        color[root] = 1
+        while stack:
+            node, it = stack[-1]
+            nxt = next(it, None)
+            if nxt is None:
+                color[node] = 2
+                stack.pop()
+                path.pop()
+                continue
+            if color.get(nxt) == 1:
+                cycle = path[path.index(nxt):]
+                members = [refs[j] for j in range(len(refs)) if find(j) in set(cycle)]
+                names = ", ".join(f"{m.name}" + (f'(id="{m.id}")' if m.id else "") for m in members)
+                first = members[0]
+                return [diag("TDL106", f"dependency cycle in composite task {ct.name!r}: {names} wait for each "
+                                       "other (the mission would deadlock)", ct.file, first.range,
+                             related=tuple(Related(ct.file, m.range, "part of the cycle") for m in members[1:]))]
+            if not color.get(nxt):
+                color[nxt] = 1
+                path.append(nxt)
+                stack.append((nxt, iter(sorted(edges.get(nxt, ())))))
+    return []
+
+
+def capable_robots(ws: "Workspace", task) -> list[Robot]:
+    """Robots that implement every action of `task` with a matching number of arguments."""
+    result = []
+    for robot in ws.robots():
+        ok = True
+        for ref in task.actions:
+            action = robot.action(ref.name)
+            if action is None or not _accepts(action.arity, ref.argument_count):
+                ok = False
+                break
+        if ok:
+            result.append(robot)
+    return result
+
+
+def max_matching(options: list[list[str]]) -> int:
+    """Size of a maximum matching of tasks (rows) to distinct robots (augmenting paths)."""
+    owner: dict[str, int] = {}
+
+    def augment(i: int, seen: set[str]) -> bool:
+        for r in options[i]:
+            if r in seen:
+                continue
+            seen.add(r)
+            if r not in owner or augment(owner[r], seen):
+                owner[r] = i
+                return True
+        return False
+
+    return sum(1 for i in range(len(options)) if augment(i, set()))
+
+
+def _check_allocatable(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:
+    out = []
+    options = []
+    for task in ct.tasks:
+        robots = ws.capable_robots(task)
+        options.append([r.name for r in robots])
+        if not robots and task.actions and all(ws.implementations(r.name) for r in task.actions):
+            out.append(diag("TDL107", f"no single robot implements every action of task {task.name!r} "
+                                      f"({', '.join(sorted({r.name for r in task.actions}))})",
+                            ct.file, task.name_range))
+    if all(options) and ct.tasks:
+        k = len(ct.tasks)
+        m = max_matching(options)
+        if m < k:
+            out.append(diag("TDL108", f"composite task {ct.name!r} needs {k} robots at once, but at most {m} "
+                                      "distinct robots can fill its tasks", ct.file, ct.name_range))
+    return out
+
+
+def all_code_blocks(doc: Document) -> Iterable[CodeBlock]:
+    for r in doc.robots:
+        if r.setup:
+            yield r.setup
+        for a in r.simple_actions:
+            if a.code:
+                yield a.code
+        for n in r.ros_nodes:
+            if n.code:
+                yield n.code
+            if n.parameters:
+                yield n.parameters

@@ -1,0 +1,69 @@
+"""Diagnostics: what every stage of tdl_core returns beside its values (it never raises on user input)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+from .text import Range
+
+
+class Severity(str, Enum):
+    ERROR = "error"
+    WARNING = "warning"
+    INFORMATION = "information"
+    HINT = "hint"
+
+
+@dataclass(frozen=True)
+class Related:
+    """Another place that explains a diagnostic (the first definition of a duplicate, a cycle member)."""
+
+    file: str
+    range: Range
+    message: str
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    code: str
+    severity: Severity
+    message: str
+    file: str
+    range: Range
+    related: tuple[Related, ...] = ()
+    data: dict[str, Any] | None = field(default=None, compare=False, hash=False)
+
+    @property
+    def is_error(self) -> bool:
+        return self.severity is Severity.ERROR
+
+
+# The stable codes, with their default severities. See docs/diagnostics.md for each one's meaning.
+CODES: dict[str, tuple[Severity, str]] = {
+    "TDL001": (Severity.ERROR, "syntax error"),
+    "TDL002": (Severity.ERROR, "indentation error"),
+    "TDL101": (Severity.ERROR, "duplicate definition"),
+    "TDL102": (Severity.ERROR, "unknown simple action"),
+    "TDL103": (Severity.ERROR, "argument count mismatch"),
+    "TDL104": (Severity.ERROR, "after() names no id"),
+    "TDL105": (Severity.ERROR, "duplicate id"),
+    "TDL106": (Severity.ERROR, "dependency cycle"),
+    "TDL107": (Severity.ERROR, "task no robot can perform"),
+    "TDL108": (Severity.WARNING, "composite task no team can fill"),
+    "TDL109": (Severity.WARNING, "bad sync group"),
+    "TDL201": (Severity.ERROR, "Python syntax error"),
+    "TDL202": (Severity.ERROR, "YAML error"),
+    "TDL203": (Severity.ERROR, "invalid ROS 2 name"),
+    "TDL301": (Severity.HINT, "unused simple action"),
+}
+
+
+def diag(code: str, message: str, file: str, rng: Range, *, severity: Severity | None = None,
+         related: tuple[Related, ...] = (), data: dict[str, Any] | None = None) -> Diagnostic:
+    return Diagnostic(code, severity or CODES[code][0], message, file, rng, related, data)
+
+
+def sort_key(d: Diagnostic) -> tuple:
+    return (d.file, d.range.start, d.range.end, d.code, d.message)

@@ -1,0 +1,61 @@
+"""Reading `.tdl` files from disk for the CLI and tools: the only I/O tdl_core does."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from .workspace import Workspace
+
+
+@dataclass(frozen=True)
+class LoadError:
+    path: str
+    message: str
+
+
+def find_tdl_files(paths: list[str]) -> tuple[list[Path], list[LoadError]]:
+    files: list[Path] = []
+    errors: list[LoadError] = []
+    for p in paths:
+        path = Path(p)
+        if path.is_dir():
+            found = sorted(q for q in path.rglob("*.tdl") if q.is_file())
+            if not found:
+                errors.append(LoadError(p, "no .tdl files in this folder"))
+            files.extend(found)
+        elif path.is_file():
+            files.append(path)
+        elif not path.exists():
+            errors.append(LoadError(p, "no such file or folder"))
+        else:
+            errors.append(LoadError(p, "not a regular file or folder"))
+    unique = list(dict.fromkeys(files))
+    return unique, errors
+
+
+def read_text(path: Path) -> tuple[str | None, LoadError | None]:
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        return None, LoadError(str(path), f"cannot read: {e.strerror or e}")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        return None, LoadError(str(path), f"not UTF-8 text (byte {e.start}: {data[e.start:e.start + 1]!r})")
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    return text, None
+
+
+def load_workspace(paths: list[str]) -> tuple[Workspace, list[LoadError]]:
+    ws = Workspace()
+    files, errors = find_tdl_files([os.fspath(p) for p in paths])
+    for f in files:
+        text, err = read_text(f)
+        if err:
+            errors.append(err)
+        else:
+            ws.set_document(str(f), text)
+    return ws, errors

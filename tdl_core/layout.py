@@ -1,0 +1,187 @@
+"""Layout: the Indenter-style postlexer, and the block structure used for error recovery."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator
+
+from lark import Token
+from lark.lark import PostLex
+
+from .text import indent_width, leading_whitespace
+
+CODE_HEADERS = frozenset({"SETUP", "SIMPLEACTION", "PARAMETERS"})
+
+
+@dataclass
+class LayoutProblem:
+    """An indentation problem found by the postlexer (reported as TDL002)."""
+
+    start: int
+    end: int
+    message: str
+
+
+def _nl_indent(value: str) -> str:
+    last = value.rsplit("\n", 1)[-1]
+    return last.split("#", 1)[0]
+
+
+class TdlIndenter(PostLex):
+    """Turns `_NL` tokens into `_INDENT`/`_DEDENT`, as lark's Indenter does, with three differences:
+
+    * After a code-block header line, every following line indented more than the header stays in
+      the block: no `_INDENT`/`_DEDENT` is produced inside it, so Python's own indentation is free.
+    * Indentation problems never raise: a dedent to no open level is recorded in `problems` and the
+      line is taken to belong to the nearest open level; the parse goes on.
+    * The first line sets the base level (a file may start indented, as one of the thesis's does).
+    """
+
+    always_accept = ("_NL",)
+
+    def __init__(self) -> None:
+        self.problems: list[LayoutProblem] = []
+
+    def process(self, stream: Iterator[Token]) -> Iterator[Token]:
+        self.problems = []
+        levels: list[int] = []  # open indentation levels; levels[0] is the base
+        code_level: int | None = None  # header level while inside a code block
+        line_tokens: list[str] = []  # token types of the current structural line
+        last: Token | None = None
+
+        def is_code_header() -> bool:
+            if not line_tokens:
+                return False
+            if line_tokens[0] in CODE_HEADERS:
+                return True
+            return line_tokens[:4] == ["ROSNODE", "NAME", "LPAR", "RPAR"] and len(line_tokens) <= 5
+
+        def handle_nl(nl: Token) -> Iterator[Token]:
+            nonlocal code_level
+            yield nl
+            width = indent_width(_nl_indent(nl.value))
+            if code_level is not None:
+                if width > code_level:
+                    return  # still inside the code block
+                code_level = None
+                levels.pop()
+                yield Token.new_borrow_pos("_DEDENT", "", nl)
+            elif is_code_header() and width > levels[-1]:
+                code_level = levels[-1]
+                levels.append(width)
+                line_tokens.clear()
+                yield Token.new_borrow_pos("_INDENT", "", nl)
+                return
+            line_tokens.clear()
+            if width > levels[-1]:
+                levels.append(width)
+                yield Token.new_borrow_pos("_INDENT", "", nl)
+                return
+            while width < levels[-1] and len(levels) > 1:
+                levels.pop()
+                yield Token.new_borrow_pos("_DEDENT", "", nl)
+            if width != levels[-1] and len(levels) > 1:
+                self.problems.append(LayoutProblem(
+                    nl.end_pos, nl.end_pos,
+                    "unindent does not match any outer indentation level"))
+            # Below the base level (e.g. a file whose first line was indented): treat as the base.
+
+        for tok in stream:
+            if tok.type == "_NL":
+                if last is None and not levels:
+                    # Blank or comment lines before the first item: the item's indentation is the base.
+                    levels.append(indent_width(_nl_indent(tok.value)))
+                    yield tok
+                else:
+                    yield from handle_nl(tok)
+                last = tok
+                continue
+            if not levels:
+                levels.append(0)
+            if code_level is None:
+                line_tokens.append(tok.type)
+            last = tok
+            yield tok
+
+        # End of input (the parser strips trailing whitespace first): close the line and all levels.
+        if last is not None:
+            if last.type != "_NL":
+                yield Token("_NL", "\n", start_pos=last.end_pos, end_pos=last.end_pos,
+                            line=last.end_line, column=last.end_column,
+                            end_line=last.end_line, end_column=last.end_column)
+            for _ in range(len(levels) - 1):
+                yield Token("_DEDENT", "", start_pos=last.end_pos, end_pos=last.end_pos,
+                            line=last.end_line, column=last.end_column,
+                            end_line=last.end_line, end_column=last.end_column)
+
+
+@dataclass(frozen=True)
+class Line:
+    number: int
+    start: int  # offset of the line start
+    end: int  # offset of the line end (before the newline)
+    indent: int
+    blank: bool  # blank or comment-only
+
+
+def split_lines(text: str) -> list[Line]:
+    lines = []
+    offset = 0
+    for number, raw in enumerate(text.split("\n")):
+        body = raw[:-1] if raw.endswith("\r") else raw
+        stripped = body.strip(" \t\f\r")
+        lines.append(Line(number, offset, offset + len(body),
+                          indent_width(leading_whitespace(body)),
+                          not stripped or stripped.startswith("#")))
+        offset += len(raw) + 1
+    return lines
+
+
+@dataclass(frozen=True)
+class Block:
+    """A header line and the lines indented under it (children are found on demand)."""
+
+    first: int  # index of the header line
+    last: int  # index of the last non-blank line of the block (inclusive)
+
+
+def children(lines: list[Line], block: Block) -> list[Block]:
+    """The blocks directly inside `block`: each starts at a non-blank line no more indented than
+    the first non-blank line under the header."""
+    header = lines[block.first]
+    inner = [ln for ln in lines[block.first + 1: block.last + 1] if not ln.blank]
+    if not inner:
+        return []
+    base = inner[0].indent
+    result: list[Block] = []
+    start = None
+    prev_nonblank = None
+    for ln in inner:
+        if ln.indent <= base or ln.indent <= header.indent:
+            if start is not None:
+                result.append(Block(start, prev_nonblank))
+            start = ln.number
+        prev_nonblank = ln.number
+    if start is not None:
+        result.append(Block(start, prev_nonblank))
+    return result
+
+
+def top_level(lines: list[Line]) -> list[Block]:
+    """Top-level blocks of a file: those starting at a line no more indented than the first one."""
+    nonblank = [ln for ln in lines if not ln.blank]
+    if not nonblank:
+        return []
+    base = nonblank[0].indent
+    result: list[Block] = []
+    start = None
+    prev = None
+    for ln in nonblank:
+        if ln.indent <= base:
+            if start is not None:
+                result.append(Block(start, prev))
+            start = ln.number
+        prev = ln.number
+    if start is not None:
+        result.append(Block(start, prev))
+    return result

@@ -1,0 +1,177 @@
+"""The semantic model of TDL documents: frozen dataclasses, every element with its source range.
+
+`range` spans the whole element; `name_range` just its name (what go-to-definition jumps to).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .diagnostics import Diagnostic
+from .text import Range
+
+
+@dataclass(frozen=True)
+class CodeBlock:
+    """A Python (setup, simple action, custom node) or YAML (Parameters) block, kept verbatim.
+
+    `text` is the block exactly as written; `dedented` has the block's common indentation removed
+    (what Python or YAML sees). Line i of `dedented` is source line `first_line + i`, and its column c
+    is source column `c + stripped[i]`.
+    """
+
+    language: str  # "python" | "yaml"
+    text: str
+    dedented: str
+    range: Range
+    first_line: int
+    stripped: tuple[int, ...]
+
+    def source_position(self, line: int, column: int) -> tuple[int, int]:
+        """Source (line, column) of a 0-based (line, column) in `dedented`."""
+        line = max(0, min(line, len(self.stripped) - 1)) if self.stripped else 0
+        return self.first_line + line, column + (self.stripped[line] if self.stripped else 0)
+
+
+@dataclass(frozen=True)
+class Parameter:
+    name: str
+    range: Range
+
+
+@dataclass(frozen=True)
+class PublishedTopic:
+    name: str
+    topic: str
+    range: Range
+    name_range: Range
+    topic_range: Range
+
+
+@dataclass(frozen=True)
+class SimpleAction:
+    name: str
+    parameters: tuple[Parameter, ...]
+    code: CodeBlock | None
+    range: Range
+    name_range: Range
+    header_range: Range
+    robot: str
+
+    @property
+    def arity(self) -> int:
+        return len(self.parameters)
+
+    @property
+    def signature(self) -> str:
+        return f"{self.name}({', '.join(p.name for p in self.parameters)})"
+
+
+@dataclass(frozen=True)
+class RosNode:
+    """`rosNode name():` with Python code (custom), or `rosNode pkg("executable", "node"[, "args"]):`
+    with an optional `Parameters:` YAML block (provided by a ROS package)."""
+
+    name: str
+    range: Range
+    name_range: Range
+    code: CodeBlock | None = None
+    executable: str | None = None
+    node_name: str | None = None
+    arguments: str | None = None
+    parameters: CodeBlock | None = None
+    executable_range: Range | None = None
+    node_name_range: Range | None = None
+
+    @property
+    def is_custom(self) -> bool:
+        return self.executable is None
+
+    @property
+    def package(self) -> str | None:
+        return None if self.is_custom else self.name
+
+
+@dataclass(frozen=True)
+class Robot:
+    name: str
+    file: str
+    range: Range
+    name_range: Range
+    published_data: tuple[PublishedTopic, ...] = ()
+    setup: CodeBlock | None = None
+    simple_actions: tuple[SimpleAction, ...] = ()
+    ros_nodes: tuple[RosNode, ...] = ()
+
+    def action(self, name: str) -> SimpleAction | None:
+        for a in self.simple_actions:
+            if a.name == name:
+                return a
+        return None
+
+
+@dataclass(frozen=True)
+class ActionRef:
+    """A reference to a simple action inside a task: `name(id="x", sync(1), after("y"), args=("a")):`.
+
+    `positional` holds bare names such as the `lat, lng` of `goTo(lat,lng):`; they are bound to the
+    composite task's parameters when the mission runs.
+    """
+
+    name: str
+    range: Range
+    name_range: Range
+    id: str | None = None
+    id_range: Range | None = None
+    sync: int | None = None
+    sync_range: Range | None = None
+    after: tuple[str, ...] = ()
+    after_ranges: tuple[Range, ...] = ()
+    args: tuple[str, ...] = ()
+    arg_ranges: tuple[Range, ...] = ()
+    positional: tuple[str, ...] = ()
+    positional_ranges: tuple[Range, ...] = ()
+    args_range: Range | None = None  # the parentheses of the reference, for signature help
+
+    @property
+    def argument_count(self) -> int:
+        return len(self.args) + len(self.positional)
+
+    @property
+    def is_positional(self) -> bool:
+        return bool(self.positional)
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    range: Range
+    name_range: Range
+    actions: tuple[ActionRef, ...] = ()
+
+
+@dataclass(frozen=True)
+class CompositeTask:
+    name: str
+    file: str
+    range: Range
+    name_range: Range
+    parameters: tuple[Parameter, ...] = ()
+    tasks: tuple[Task, ...] = ()
+
+    def refs(self):
+        """Every (task, action reference) pair, in source order."""
+        for t in self.tasks:
+            for a in t.actions:
+                yield t, a
+
+
+@dataclass(frozen=True)
+class Document:
+    """One parsed `.tdl` file: what it defines, and the diagnostics that need only this file."""
+
+    file: str
+    text: str
+    robots: tuple[Robot, ...] = ()
+    composite_tasks: tuple[CompositeTask, ...] = ()
+    diagnostics: tuple[Diagnostic, ...] = field(default=(), compare=False)

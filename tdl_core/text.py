@@ -1,0 +1,97 @@
+"""Source positions.
+
+Everything in tdl_core is 0-based and half-open: a `Position` is (line, column) with the column counted
+in code points, a `Range` runs from `start` up to but not including `end`. Offsets into the text are
+converted to positions exactly once, by a `LineIndex`, when the model is built. Consumers convert to
+their own conventions at their edge (1-based for humans in the CLI, UTF-16 columns in the LSP).
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+
+TAB_WIDTH = 4
+"""Width of a tab when indentation of TDL lines is compared (VS Code's default)."""
+
+
+@dataclass(frozen=True, order=True)
+class Position:
+    line: int
+    column: int
+
+
+@dataclass(frozen=True)
+class Range:
+    start: Position
+    end: Position
+
+    def contains(self, pos: Position) -> bool:
+        """True if `pos` lies inside the range; the end position counts as inside (cursor after a name)."""
+        return self.start <= pos <= self.end
+
+    @staticmethod
+    def point(line: int, column: int) -> "Range":
+        p = Position(line, column)
+        return Range(p, p)
+
+
+class LineIndex:
+    """Maps offsets in one text to positions and back, in O(log lines)."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+        starts = [0]
+        find = text.find
+        i = find("\n")
+        while i != -1:
+            starts.append(i + 1)
+            i = find("\n", i + 1)
+        self.line_starts = starts
+
+    @property
+    def line_count(self) -> int:
+        return len(self.line_starts)
+
+    def position(self, offset: int) -> Position:
+        offset = max(0, min(offset, len(self.text)))
+        line = bisect.bisect_right(self.line_starts, offset) - 1
+        return Position(line, offset - self.line_starts[line])
+
+    def range(self, start: int, end: int) -> Range:
+        return Range(self.position(start), self.position(end))
+
+    def offset(self, pos: Position) -> int:
+        if pos.line >= len(self.line_starts):
+            return len(self.text)
+        start = self.line_starts[max(pos.line, 0)]
+        return min(start + max(pos.column, 0), self.line_end(pos.line))
+
+    def line_end(self, line: int) -> int:
+        """Offset of the end of `line`, before its newline."""
+        if line + 1 < len(self.line_starts):
+            end = self.line_starts[line + 1] - 1
+            if end > 0 and self.text[end - 1] == "\r":
+                end -= 1
+            return end
+        return len(self.text)
+
+    def line_text(self, line: int) -> str:
+        if line < 0 or line >= len(self.line_starts):
+            return ""
+        return self.text[self.line_starts[line]: self.line_end(line)]
+
+
+def indent_width(whitespace: str) -> int:
+    """Visual width of leading whitespace, a tab advancing to the next multiple of TAB_WIDTH."""
+    width = 0
+    for ch in whitespace:
+        if ch == "\t":
+            width += TAB_WIDTH - width % TAB_WIDTH
+        elif ch == " ":
+            width += 1
+    return width
+
+
+def leading_whitespace(line: str) -> str:
+    return line[: len(line) - len(line.lstrip(" \t\f"))]
