@@ -1,0 +1,34 @@
+# TDL: `make demo` sets up .venv and runs the main job; `make test` sets up .venv and runs every test.
+# Both create .venv and install the project (editable) with its test dependencies when missing.
+
+SHELL := /bin/bash
+PYTHON ?= $(shell command -v python3.12 || command -v python3)
+VENV := .venv
+PY := $(VENV)/bin/python
+# ROS 2 Jazzy comes from the ros-jazzy-* wheels (Python 3.12, Linux x86_64/aarch64). Set ROS=0 on a
+# machine with a system ROS 2 Jazzy (or where the wheels do not exist) to skip them.
+ROS ?= $(shell $(PYTHON) -c 'import sys,platform; print(int(sys.version_info[:2]==(3,12) and sys.platform=="linux" and platform.machine() in ("x86_64","aarch64")))')
+EXTRAS := test$(if $(filter 1,$(ROS)),$(comma)ros)
+comma := ,
+
+.PHONY: demo test venv editor clean
+
+# rosidl_parser pulls in the old `lark-parser`, which ships a `lark` module of its own: lark 1.x (the
+# one tdl_core's grammar needs) is reinstalled last so that it is the one on disk.
+$(VENV)/.installed: pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[$(EXTRAS)]'
+	$(PY) -m pip install --quiet --force-reinstall --no-deps 'lark>=1.2,<2'
+	touch $@
+
+venv: $(VENV)/.installed
+
+demo: venv
+	$(VENV)/bin/tdl check examples/
+
+test: venv
+	bash tools/test.sh
+
+clean:
+	rm -rf $(VENV) build
