@@ -1,0 +1,573 @@
+"""Language features, each a function of (state, uri, position) → lsprotocol result.
+
+They read the tdl_core model and index; what is under the cursor is found from model ranges, and,
+for completion (where the text is usually broken mid-typing), from the line and its enclosing headers.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from lsprotocol import types as lsp
+
+from tdl_core import ActionRef, CompositeTask, Document, Robot, SimpleAction, Task
+from tdl_core.layout import split_lines
+from tdl_core.text import Position, Range, leading_whitespace
+
+from .state import Lines, ServerState
+
+# ----------------------------------------------------------------------------- what is at a position
+
+
+@dataclass
+class Hit:
+    kind: str  # "ref" | "after" | "id" | "action" | "task" | "robot" | "composite" | "param"
+    doc: Document
+    range: Range
+    ref: ActionRef | None = None
+    task: Task | None = None
+    composite: CompositeTask | None = None
+    robot: Robot | None = None
+    action: SimpleAction | None = None
+    value: str | None = None  # id / after value
+
+
+def hit_at(doc: Document, pos: Position) -> Hit | None:
+    for ct in doc.composite_tasks:
+        if not ct.range.contains(pos) and not ct.name_range.contains(pos):
+            continue
+        if ct.name_range.contains(pos):
+            return Hit("composite", doc, ct.name_range, composite=ct)
+        for t in ct.tasks:
+            if t.name_range.contains(pos):
+                return Hit("task", doc, t.name_range, task=t, composite=ct)
+            for ref in t.actions:
+                if not ref.range.contains(pos):
+                    continue
+                if ref.name_range.contains(pos):
+                    return Hit("ref", doc, ref.name_range, ref=ref, task=t, composite=ct)
+                if ref.id_range and ref.id_range.contains(pos):
+                    return Hit("id", doc, _inner(ref.id_range), ref=ref, task=t, composite=ct, value=ref.id)
+                for value, rng in zip(ref.after, ref.after_ranges):
+                    if rng.contains(pos):
+                        return Hit("after", doc, _inner(rng), ref=ref, task=t, composite=ct, value=value)
+                return Hit("args", doc, ref.range, ref=ref, task=t, composite=ct)
+    for robot in doc.robots:
+        if robot.name_range.contains(pos):
+            return Hit("robot", doc, robot.name_range, robot=robot)
+        if not robot.range.contains(pos):
+            continue
+        for a in robot.simple_actions:
+            if a.name_range.contains(pos):
+                return Hit("action", doc, a.name_range, robot=robot, action=a)
+    return None
+
+
+def _inner(rng: Range) -> Range:
+    """The range of a string token without its quotes."""
+    return Range(Position(rng.start.line, rng.start.column + 1), Position(rng.end.line, max(rng.end.column - 1, rng.start.column + 1)))
+
+
+def _loc(state: ServerState, uri: str, rng: Range) -> lsp.Location:
+    return lsp.Location(uri=uri, range=state.lines(uri).range_to_lsp(rng))
+
+
+def _id_targets(ct: CompositeTask, value: str) -> list[ActionRef]:
+    return [ref for _, ref in ct.refs() if ref.id == value]
+
+
+def _after_uses(ct: CompositeTask, value: str) -> list[Range]:
+    return [rng for _, ref in ct.refs() for v, rng in zip(ref.after, ref.after_ranges) if v == value]
+
+
+# ----------------------------------------------------------------------------- navigation
+
+
+def definition(state: ServerState, uri: str, pos: Position) -> list[lsp.Location]:
+    doc = state.ws.document(uri)
+    hit = doc and hit_at(doc, pos)
+    if not hit:
+        return []
+    if hit.kind == "ref":
+        return [_loc(state, r.file, a.name_range) for r, a in state.ws.implementations(hit.ref.name)]
+    if hit.kind in ("after", "id"):
+        return [_loc(state, uri, _inner(ref.id_range)) for ref in _id_targets(hit.composite, hit.value)]
+    if hit.kind == "action":
+        return [_loc(state, uri, hit.action.name_range)]
+    return []
+
+
+def references(state: ServerState, uri: str, pos: Position, include_declaration: bool) -> list[lsp.Location]:
+    doc = state.ws.document(uri)
+    hit = doc and hit_at(doc, pos)
+    if not hit:
+        return []
+    if hit.kind in ("ref", "action"):
+        name = hit.ref.name if hit.ref and hit.kind == "ref" else hit.action.name
+        out = [_loc(state, r.file, r.ref.name_range) for r in state.ws.references(name)]
+        if include_declaration:
+            out = [_loc(state, r.file, a.name_range) for r, a in state.ws.implementations(name)] + out
+        return out
+    if hit.kind in ("after", "id"):
+        out = [_loc(state, uri, rng) for rng in map(_inner, _after_uses(hit.composite, hit.value))]
+        if include_declaration:
+            out = [_loc(state, uri, _inner(r.id_range)) for r in _id_targets(hit.composite, hit.value)] + out
+        return out
+    return []
+
+
+def hover(state: ServerState, uri: str, pos: Position) -> lsp.Hover | None:
+    doc = state.ws.document(uri)
+    hit = doc and hit_at(doc, pos)
+    if not hit:
+        return None
+    ws = state.ws
+    parts: list[str] = []
+    if hit.kind in ("ref", "args", "task"):
+        if hit.ref is not None:
+            impls = ws.implementations(hit.ref.name)
+            if impls:
+                parts.append("```tdl\n" + "\n".join(sorted({f"simpleAction {a.signature}" for _, a in impls})) + "\n```")
+                parts.append("Implemented by: " + ", ".join(f"`{r.name}`" for r, _ in impls))
+            else:
+                parts.append(f"No robot implements `{hit.ref.name}`.")
+        capable = ws.capable_robots(hit.task)
+        parts.append(f"Task `{hit.task.name}` can be performed by: "
+                     + (", ".join(f"`{r.name}`" for r in capable) if capable else "no robot"))
+    elif hit.kind == "action":
+        uses = ws.references(hit.action.name)
+        others = [r.name for r, _ in ws.implementations(hit.action.name) if r.name != hit.robot.name]
+        parts.append(f"```tdl\nsimpleAction {hit.action.signature}\n```")
+        parts.append(f"Robot `{hit.robot.name}`; referenced {len(uses)} time(s) in tasks."
+                     + (f" Also implemented by: {', '.join(others)}." if others else ""))
+    elif hit.kind == "robot":
+        r = hit.robot
+        parts.append(f"Robot `{r.name}`: {len(r.simple_actions)} simple action(s), {len(r.ros_nodes)} ROS node(s)")
+        parts.append(", ".join(f"`{a.signature}`" for a in r.simple_actions))
+    elif hit.kind == "composite":
+        ct = hit.composite
+        lines = [f"Composite task `{ct.name}`: {len(ct.tasks)} task(s), needs {len(ct.tasks)} robot(s) at once"]
+        for t in ct.tasks:
+            capable = ws.capable_robots(t)
+            lines.append(f"- `{t.name}`: " + (", ".join(r.name for r in capable) or "no robot"))
+        parts.append("\n".join(lines))
+    elif hit.kind in ("after", "id"):
+        targets = _id_targets(hit.composite, hit.value)
+        parts.append(f"id `{hit.value}`: " + (", ".join(f"`{t.name}`" for t in targets) or "not defined")
+                     + f"; waited for by {len(_after_uses(hit.composite, hit.value))} action(s)")
+    if not parts:
+        return None
+    return lsp.Hover(contents=lsp.MarkupContent(kind=lsp.MarkupKind.Markdown, value="\n\n".join(parts)),
+                     range=state.lines(uri).range_to_lsp(hit.range))
+
+
+# ----------------------------------------------------------------------------- rename
+
+NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def prepare_rename(state: ServerState, uri: str, pos: Position):
+    doc = state.ws.document(uri)
+    hit = doc and hit_at(doc, pos)
+    if not hit or hit.kind not in ("ref", "action", "id", "after"):
+        return None
+    placeholder = hit.value if hit.kind in ("id", "after") else (hit.ref.name if hit.kind == "ref" else hit.action.name)
+    return lsp.PrepareRenamePlaceholder(range=state.lines(uri).range_to_lsp(hit.range), placeholder=placeholder)
+
+
+def rename(state: ServerState, uri: str, pos: Position, new_name: str) -> lsp.WorkspaceEdit | None:
+    doc = state.ws.document(uri)
+    hit = doc and hit_at(doc, pos)
+    if not hit:
+        return None
+    edits: dict[str, list[lsp.TextEdit]] = {}
+
+    def add(file: str, rng: Range) -> None:
+        edits.setdefault(file, []).append(lsp.TextEdit(range=state.lines(file).range_to_lsp(rng), new_text=new_name))
+
+    if hit.kind in ("ref", "action"):
+        if not NAME_RE.match(new_name):
+            raise ValueError(f"{new_name!r} is not a valid simple action name")
+        name = hit.ref.name if hit.kind == "ref" else hit.action.name
+        for r, a in state.ws.implementations(name):
+            add(r.file, a.name_range)
+        for r in state.ws.references(name):
+            add(r.file, r.ref.name_range)
+    elif hit.kind in ("id", "after"):
+        if '"' in new_name or "\n" in new_name:
+            raise ValueError("an id cannot contain quotes or line breaks")
+        for ref in _id_targets(hit.composite, hit.value):
+            add(uri, _inner(ref.id_range))
+        for rng in _after_uses(hit.composite, hit.value):
+            add(uri, _inner(rng))
+    else:
+        return None
+    return lsp.WorkspaceEdit(changes=edits)
+
+
+# ----------------------------------------------------------------------------- symbols, folding
+
+
+def _sym(lines: Lines, name: str, kind: lsp.SymbolKind, rng: Range, sel: Range, detail: str = "",
+         children=None) -> lsp.DocumentSymbol:
+    full = lines.range_to_lsp(rng)
+    selection = lines.range_to_lsp(sel)
+    if (selection.start.line, selection.start.character) < (full.start.line, full.start.character):
+        full = lsp.Range(start=selection.start, end=full.end)
+    return lsp.DocumentSymbol(name=name, kind=kind, range=full, selection_range=selection, detail=detail or None,
+                              children=children or [])
+
+
+def document_symbols(state: ServerState, uri: str) -> list[lsp.DocumentSymbol]:
+    doc = state.ws.document(uri)
+    if not doc:
+        return []
+    lines = state.lines(uri)
+    out = []
+    for r in doc.robots:
+        kids = []
+        for a in r.simple_actions:
+            kids.append(_sym(lines, a.name, lsp.SymbolKind.Function, a.range, a.name_range, a.signature))
+        for n in r.ros_nodes:
+            detail = "custom node" if n.is_custom else f'{n.package} "{n.executable}" as {n.node_name}'
+            kids.append(_sym(lines, n.name, lsp.SymbolKind.Module, n.range, n.name_range, detail))
+        for t in r.published_data:
+            kids.append(_sym(lines, t.name, lsp.SymbolKind.Field, t.range, t.name_range, t.topic))
+        kids.sort(key=lambda s: (s.range.start.line, s.range.start.character))
+        out.append(_sym(lines, r.name, lsp.SymbolKind.Class, r.range, r.name_range, "robot", kids))
+    for ct in doc.composite_tasks:
+        tasks = []
+        for t in ct.tasks:
+            refs = [_sym(lines, a.name, lsp.SymbolKind.Event, a.range, a.name_range, f'id="{a.id}"' if a.id else "")
+                    for a in t.actions]
+            tasks.append(_sym(lines, t.name, lsp.SymbolKind.Method, t.range, t.name_range, "task", refs))
+        out.append(_sym(lines, ct.name, lsp.SymbolKind.Struct, ct.range, ct.name_range, "compositeTask", tasks))
+    return out
+
+
+def workspace_symbols(state: ServerState, query: str) -> list[lsp.WorkspaceSymbol]:
+    q = query.lower()
+    out = []
+
+    def add(name: str, kind, file: str, rng: Range, container: str | None = None) -> None:
+        if q in name.lower():
+            out.append(lsp.WorkspaceSymbol(name=name, kind=kind, location=_loc(state, file, rng), container_name=container))
+
+    for r in state.ws.robots():
+        add(r.name, lsp.SymbolKind.Class, r.file, r.name_range)
+        for a in r.simple_actions:
+            add(a.name, lsp.SymbolKind.Function, r.file, a.name_range, r.name)
+    for ct in state.ws.composite_tasks():
+        add(ct.name, lsp.SymbolKind.Struct, ct.file, ct.name_range)
+        for t in ct.tasks:
+            add(t.name, lsp.SymbolKind.Method, ct.file, t.name_range, ct.name)
+    return out[:1000]
+
+
+def folding_ranges(state: ServerState, uri: str) -> list[lsp.FoldingRange]:
+    doc = state.ws.document(uri)
+    if not doc:
+        return []
+    out = []
+
+    def fold(rng: Range) -> None:
+        if rng.end.line > rng.start.line:
+            out.append(lsp.FoldingRange(start_line=rng.start.line, end_line=rng.end.line))
+
+    for r in doc.robots:
+        fold(r.range)
+        for a in r.simple_actions:
+            fold(a.range)
+        for n in r.ros_nodes:
+            fold(n.range)
+            if n.parameters:
+                fold(Range(Position(n.parameters.range.start.line - 1, 0), n.parameters.range.end))
+        if r.setup:
+            fold(Range(Position(r.setup.range.start.line - 1, 0), r.setup.range.end))
+    for ct in doc.composite_tasks:
+        fold(ct.range)
+        for t in ct.tasks:
+            fold(t.range)
+    return out
+
+
+# ----------------------------------------------------------------------------- semantic tokens
+
+TOKEN_TYPES = ["keyword", "class", "function", "parameter", "string", "number", "variable", "struct", "method",
+               "property", "namespace"]
+TOKEN_MODIFIERS = ["declaration", "defaultLibrary"]
+_KEYWORD_RE = re.compile(r"\b(robot|compositeTask|task|simpleAction|rosNode|setup|PublishedData|Parameters|id|sync|after|args)\b")
+
+
+def semantic_tokens(state: ServerState, uri: str) -> lsp.SemanticTokens:
+    doc = state.ws.document(uri)
+    if not doc:
+        return lsp.SemanticTokens(data=[])
+    lines = state.lines(uri)
+    toks: list[tuple[int, int, int, int, int]] = []  # line, start, length, type, modifiers
+
+    def add(rng: Range, ttype: str, mods: int = 0) -> None:
+        if rng.start.line != rng.end.line:
+            return
+        s = lines.to_lsp(rng.start)
+        e = lines.to_lsp(rng.end)
+        if e.character > s.character:
+            toks.append((s.line, s.character, e.character - s.character, TOKEN_TYPES.index(ttype), mods))
+
+    code_lines: set[int] = set()
+    for r in doc.robots:
+        add(r.name_range, "class", 1)
+        for a in r.simple_actions:
+            add(a.name_range, "function", 1)
+            for p in a.parameters:
+                add(p.range, "parameter", 1)
+        for n in r.ros_nodes:
+            add(n.name_range, "namespace" if not n.is_custom else "function", 1)
+        for t in r.published_data:
+            add(t.name_range, "property", 1)
+        for block in _blocks(r):
+            code_lines.update(range(block.range.start.line, block.range.end.line + 1))
+    for ct in doc.composite_tasks:
+        add(ct.name_range, "struct", 1)
+        for p in ct.parameters:
+            add(p.range, "parameter", 1)
+        for t in ct.tasks:
+            add(t.name_range, "method", 1)
+            for a in t.actions:
+                add(a.name_range, "function")
+                for rng in a.positional_ranges:
+                    add(rng, "parameter")
+                if a.id_range:
+                    add(a.id_range, "variable", 1)
+                for rng in a.after_ranges:
+                    add(rng, "variable")
+    # keywords on structural lines (not inside code blocks)
+    for ln in split_lines(doc.text):
+        if ln.number in code_lines or ln.blank:
+            continue
+        text = doc.text[ln.start:ln.end]
+        for m in _KEYWORD_RE.finditer(text.split("#", 1)[0] if '"' not in text else text):
+            add(Range(Position(ln.number, m.start()), Position(ln.number, m.end())), "keyword")
+    toks.sort()
+    data: list[int] = []
+    prev_line, prev_start = 0, 0
+    for line, start, length, ttype, mods in toks:
+        delta_line = line - prev_line
+        delta_start = start - prev_start if delta_line == 0 else start
+        data.extend([delta_line, delta_start, length, ttype, mods])
+        prev_line, prev_start = line, start
+    return lsp.SemanticTokens(data=data)
+
+
+def _blocks(r: Robot):
+    if r.setup:
+        yield r.setup
+    for a in r.simple_actions:
+        if a.code:
+            yield a.code
+    for n in r.ros_nodes:
+        if n.code:
+            yield n.code
+        if n.parameters:
+            yield n.parameters
+
+
+# ----------------------------------------------------------------------------- completion
+
+ROBOT_MEMBER_SNIPPETS = [
+    ("simpleAction", "simpleAction ${1:name}(${2}):\n\t${3:pass}", "a simple action with its Python code"),
+    ("rosNode (custom)", "rosNode ${1:name}():\n\t${2:pass}", "a ROS node written in Python"),
+    ("rosNode (package)", 'rosNode ${1:package}("${2:executable}", "${3:node_name}"):', "a node from a ROS package"),
+    ("setup:", "setup:\n\t${1:import rclpy}", "imports and globals for every simple action"),
+    ("PublishedData:", 'PublishedData:\n\t${1:lat}: "${2:lat}"', "topics shown in the web interface"),
+]
+TOP_SNIPPETS = [
+    ("robot", "robot ${1:name}:\n\t", "a robot: its simple actions and ROS nodes"),
+    ("compositeTask", "compositeTask ${1:Name}(lat,lng):\n\ttask ${2:name}():\n\t\t", "a team task at a map position"),
+]
+REF_OPTIONS = [("id=", 'id="${1}"'), ("after(", 'after("${1}")'), ("sync(", "sync(${1:1})"), ("args=(", 'args=("${1}")')]
+
+
+@dataclass
+class Context:
+    kind: str  # "top" | "robot" | "node" | "composite" | "task" | "ref_args" | "after" | "code" | "none"
+    headers: list[tuple[str, int]]  # enclosing header lines (text, line number), innermost last
+    prefix: str
+
+
+def context_at(text: str, pos: Position) -> Context:
+    lines = text.split("\n")
+    line = lines[pos.line] if pos.line < len(lines) else ""
+    before = line[: pos.column]
+    indent = len(leading_whitespace(line)) if line.strip() else len(leading_whitespace(before))
+    from tdl_core.text import indent_width
+    width = indent_width(leading_whitespace(before)) if not line.strip() or before.strip() == "" else indent_width(leading_whitespace(line))
+    del indent
+    headers: list[tuple[str, int]] = []
+    limit = width
+    for n in range(pos.line - 1, -1, -1):
+        t = lines[n]
+        s = t.strip()
+        if not s or s.startswith("#"):
+            continue
+        w = indent_width(leading_whitespace(t))
+        if w < limit:
+            headers.append((s, n))
+            limit = w
+            if w == 0:
+                break
+    headers.reverse()
+    m = re.search(r"[A-Za-z_][A-Za-z0-9_]*$", before)
+    prefix = m.group(0) if m else ""
+    inner = headers[-1][0] if headers else ""
+    kw = inner.split("(")[0].split(":")[0].split()[0] if inner else ""
+    code_header = kw in ("setup", "simpleAction", "Parameters") or re.match(r"rosNode\s+\w+\s*\(\s*\)", inner)
+    if any(h[0].split()[0] in ("setup", "simpleAction", "Parameters") or re.match(r"rosNode\s+\w+\s*\(\s*\)", h[0])
+           for h in headers if h[0].split()):
+        return Context("code", headers, prefix)
+    if re.search(r'after\(\s*"[^"]*$', before):
+        return Context("after", headers, re.search(r'"([^"]*)$', before).group(1))
+    if kw == "task":
+        if before.count("(") > before.count(")"):
+            return Context("ref_args", headers, prefix)
+        return Context("task", headers, prefix)
+    if kw == "compositeTask":
+        return Context("composite", headers, prefix)
+    if kw == "robot":
+        return Context("robot", headers, prefix)
+    if kw == "rosNode" and not code_header:
+        return Context("node", headers, prefix)
+    if not headers:
+        return Context("top", headers, prefix)
+    return Context("none", headers, prefix)
+
+
+def _action_items(state: ServerState) -> list[lsp.CompletionItem]:
+    items = []
+    for name in state.ws.action_names():
+        impls = state.ws.implementations(name)
+        sigs = sorted({a.signature for _, a in impls})
+        robots = sorted({r.name for r, _ in impls})
+        a = impls[0][1]
+        params = [p.name for p in a.parameters]
+        if params == ["lat", "lng"]:
+            snippet = f"{name}(lat,lng):"
+        elif params:
+            placeholders = ", ".join(f'"${{{i + 1}:{p}}}"' for i, p in enumerate(params))
+            snippet = f"{name}(args=({placeholders})):"
+        else:
+            snippet = f"{name}():"
+        items.append(lsp.CompletionItem(
+            label=name, kind=lsp.CompletionItemKind.Function, detail=" | ".join(sigs),
+            documentation=lsp.MarkupContent(kind=lsp.MarkupKind.Markdown,
+                                            value="Implemented by: " + ", ".join(f"`{r}`" for r in robots)),
+            insert_text=snippet, insert_text_format=lsp.InsertTextFormat.Snippet,
+            label_details=lsp.CompletionItemLabelDetails(detail=f"({', '.join(params)})",
+                                                          description=", ".join(robots))))
+    return items
+
+
+def _snippets(entries) -> list[lsp.CompletionItem]:
+    return [lsp.CompletionItem(label=label, kind=lsp.CompletionItemKind.Snippet if "\n" in body else lsp.CompletionItemKind.Keyword,
+                               insert_text=body, insert_text_format=lsp.InsertTextFormat.Snippet, detail=doc)
+            for label, body, doc in entries]
+
+
+def completion(state: ServerState, uri: str, pos: Position) -> lsp.CompletionList:
+    ctx = context_at(state.text(uri), pos)
+    items: list[lsp.CompletionItem] = []
+    if ctx.kind == "task":
+        items = _action_items(state)
+    elif ctx.kind == "after":
+        doc = state.ws.document(uri)
+        for ct in doc.composite_tasks if doc else ():
+            if ct.range.start.line <= pos.line <= ct.range.end.line + 1:
+                for _, ref in ct.refs():
+                    if ref.id:
+                        items.append(lsp.CompletionItem(label=ref.id, kind=lsp.CompletionItemKind.Reference,
+                                                        detail=f"{ref.name}(id=\"{ref.id}\")"))
+    elif ctx.kind == "ref_args":
+        items = [lsp.CompletionItem(label=label, kind=lsp.CompletionItemKind.Keyword, insert_text=body,
+                                    insert_text_format=lsp.InsertTextFormat.Snippet) for label, body in REF_OPTIONS]
+    elif ctx.kind == "composite":
+        items = _snippets([("task", "task ${1:name}():\n\t", "a task: a sequence of simple actions for one robot")])
+    elif ctx.kind == "robot":
+        items = _snippets(ROBOT_MEMBER_SNIPPETS)
+    elif ctx.kind == "node":
+        items = _snippets([("Parameters:", "Parameters:\n\t${1:name}: ${2:value}", "ROS parameters (YAML)")])
+    elif ctx.kind == "top":
+        items = _snippets(TOP_SNIPPETS)
+    return lsp.CompletionList(is_incomplete=False, items=items)
+
+
+# ----------------------------------------------------------------------------- signature help
+
+
+def signature_help(state: ServerState, uri: str, pos: Position) -> lsp.SignatureHelp | None:
+    text = state.text(uri)
+    line = text.split("\n")[pos.line] if pos.line < text.count("\n") + 1 else ""
+    before = line[: pos.column]
+    m = re.match(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s*\((.*)$", before)
+    if not m:
+        return None
+    name, inside = m.group(1), m.group(2)
+    impls = state.ws.implementations(name)
+    if not impls:
+        return None
+    args_at = inside.rfind("args=(")
+    active = inside[args_at + 6:].count(",") if args_at != -1 else (inside.count(",") if re.match(r"\s*\w+\s*(,|$)", inside) else 0)
+    sigs = []
+    for robot, a in impls:
+        label = f"{a.name}({', '.join(p.name for p in a.parameters)})"
+        if any(s.label == label for s in sigs):
+            continue
+        params = [lsp.ParameterInformation(label=p.name) for p in a.parameters]
+        sigs.append(lsp.SignatureInformation(label=label, parameters=params,
+                                             documentation=f"implemented by {robot.name}"))
+    return lsp.SignatureHelp(signatures=sigs, active_signature=0, active_parameter=active)
+
+
+# ----------------------------------------------------------------------------- code actions
+
+
+def code_actions(state: ServerState, uri: str, diagnostics: list[lsp.Diagnostic]) -> list[lsp.CodeAction]:
+    out: list[lsp.CodeAction] = []
+    for d in diagnostics:
+        if d.code != "TDL102" or not isinstance(d.data, dict):
+            continue
+        for s in d.data.get("suggestions", []):
+            out.append(lsp.CodeAction(title=f"Change to '{s}'", kind=lsp.CodeActionKind.QuickFix, diagnostics=[d],
+                                      is_preferred=True,
+                                      edit=lsp.WorkspaceEdit(changes={uri: [lsp.TextEdit(range=d.range, new_text=s)]})))
+        name = d.data.get("name")
+        params = d.data.get("arguments", [])
+        for robot in state.ws.robots():
+            edit = _stub_edit(state, robot, name, params)
+            out.append(lsp.CodeAction(title=f"Create simpleAction '{name}' in robot {robot.name}",
+                                      kind=lsp.CodeActionKind.QuickFix, diagnostics=[d], edit=edit))
+    return out
+
+
+def _stub_edit(state: ServerState, robot: Robot, name: str, params: list[str]) -> lsp.WorkspaceEdit:
+    text = state.text(robot.file)
+    lines = text.split("\n")
+    member_indent = "\t"
+    body_indent = "\t\t"
+    members = [m.range for m in robot.simple_actions] + [n.range for n in robot.ros_nodes]
+    if members:
+        first = min(members, key=lambda r: r.start).start.line
+        member_indent = leading_whitespace(lines[first])
+        code = next((a.code for a in robot.simple_actions if a.code), None)
+        if code is not None:
+            body_indent = leading_whitespace(lines[code.first_line])
+        else:
+            body_indent = member_indent * 2 if member_indent else "    "
+    else:
+        robot_indent = leading_whitespace(lines[robot.name_range.start.line])
+        member_indent = robot_indent + "    "
+        body_indent = member_indent + "    "
+    end_line = robot.range.end.line
+    stub = f"\n{member_indent}simpleAction {name}({', '.join(params)}):\n{body_indent}pass\n"
+    at = state.lines(robot.file).to_lsp(Position(end_line, len(lines[end_line]) if end_line < len(lines) else 0))
+    return lsp.WorkspaceEdit(changes={robot.file: [lsp.TextEdit(range=lsp.Range(start=at, end=at), new_text=stub)]})

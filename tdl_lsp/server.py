@@ -1,0 +1,322 @@
+"""`tdl-lsp`: the TDL language server (pygls), stdio by default, `--tcp` or `--ws` on request.
+
+A thin layer: it keeps tdl_core's Workspace in step with the editor and the disk, and maps core
+results to LSP. Every feature handler is guarded: a failure is logged and answered with an empty
+result, never a crash.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import functools
+import logging
+import sys
+import time
+
+from lsprotocol import types as lsp
+from pygls.lsp.server import LanguageServer
+
+from . import features
+from .state import ServerState, path_to_uri, uri_to_path
+
+log = logging.getLogger("tdl_lsp")
+
+DEBOUNCE_S = 0.01  # coalesces a burst of keystrokes; small enough to stay within the latency budget
+
+
+class TdlServer(LanguageServer):
+    def __init__(self) -> None:
+        super().__init__("tdl-lsp", "0.1.0", text_document_sync_kind=lsp.TextDocumentSyncKind.Incremental)
+        self.state = ServerState()
+        self.pull = False  # the client asks for diagnostics itself (textDocument/diagnostic)
+        self._pending: asyncio.TimerHandle | None = None
+        self._dirty_versions: dict[str, int | None] = {}
+
+    # ----- diagnostics
+    def schedule(self, uri: str | None = None, version: int | None = None, delay: float = DEBOUNCE_S) -> None:
+        if uri is not None:
+            self._dirty_versions[uri] = version
+        loop = asyncio.get_event_loop()
+        if self._pending is not None:
+            self._pending.cancel()
+        self._pending = loop.call_later(delay, self.publish)
+
+    def publish(self) -> None:
+        self._pending = None
+        try:
+            if self.pull:
+                if self._refresh_supported():
+                    self.workspace_diagnostic_refresh(None)
+                return
+            for uri, diags in self.state.changed_diagnostics().items():
+                version = self._dirty_versions.get(uri)
+                self.text_document_publish_diagnostics(
+                    lsp.PublishDiagnosticsParams(uri=uri, diagnostics=diags, version=version))
+            self._dirty_versions.clear()
+        except Exception:  # noqa: BLE001 - a failing publish must not take the server down
+            log.exception("publishing diagnostics failed")
+
+    def _refresh_supported(self) -> bool:
+        caps = self.client_capabilities.workspace
+        return bool(caps and caps.diagnostics and caps.diagnostics.refresh_support)
+
+
+server = TdlServer()
+
+
+def guarded(default):
+    """Log any exception of a feature and answer `default` instead."""
+
+    def wrap(fn):
+        @functools.wraps(fn)
+        def inner(ls, params):
+            try:
+                return fn(ls, params)
+            except Exception:  # noqa: BLE001
+                log.exception("%s failed", fn.__name__)
+                return default() if callable(default) else default
+        return inner
+    return wrap
+
+
+def _pos(ls: TdlServer, uri: str, position: lsp.Position):
+    return ls.state.lines(uri).from_lsp(position)
+
+
+# ----------------------------------------------------------------------------- lifecycle
+
+
+@server.feature(lsp.INITIALIZE)
+def initialize(ls: TdlServer, params: lsp.InitializeParams) -> None:
+    caps = params.capabilities.text_document
+    ls.pull = bool(caps and caps.diagnostic is not None)
+    roots = [f.uri for f in params.workspace_folders or []]
+    if not roots and params.root_uri:
+        roots = [params.root_uri]
+    ls.state.roots = roots
+
+
+def _encoding(ls: TdlServer) -> str:
+    enc = ls.workspace.position_encoding if ls.protocol.workspace is not None else None
+    return str(getattr(enc, "value", enc) or "utf-16")
+
+
+@server.feature(lsp.INITIALIZED)
+def initialized(ls: TdlServer, params: lsp.InitializedParams) -> None:
+    ls.state.encoding = _encoding(ls)
+    t0 = time.perf_counter()
+    count = 0
+    for root in ls.state.roots:
+        path = uri_to_path(root)
+        if path:
+            count += ls.state.index_folder(path)
+    log.info("indexed %d .tdl files in %.3f s", count, time.perf_counter() - t0)
+    ls.window_log_message(lsp.LogMessageParams(type=lsp.MessageType.Info,
+                                               message=f"tdl-lsp: indexed {count} .tdl file(s)"))
+    ws_caps = ls.client_capabilities.workspace
+    if ws_caps and ws_caps.did_change_watched_files and ws_caps.did_change_watched_files.dynamic_registration:
+        ls.client_register_capability(lsp.RegistrationParams(registrations=[lsp.Registration(
+            id="tdl-watch", method=lsp.WORKSPACE_DID_CHANGE_WATCHED_FILES,
+            register_options=lsp.DidChangeWatchedFilesRegistrationOptions(
+                watchers=[lsp.FileSystemWatcher(glob_pattern="**/*.tdl")]))]))
+    ls.schedule(delay=0)
+
+
+# ----------------------------------------------------------------------------- documents
+
+
+@server.feature(lsp.TEXT_DOCUMENT_DID_OPEN)
+def did_open(ls: TdlServer, params: lsp.DidOpenTextDocumentParams) -> None:
+    uri = params.text_document.uri
+    ls.state.open.add(uri)
+    ls.state.set_text(uri, params.text_document.text)
+    ls.schedule(uri, params.text_document.version, delay=0)
+
+
+@server.feature(lsp.TEXT_DOCUMENT_DID_CHANGE)
+def did_change(ls: TdlServer, params: lsp.DidChangeTextDocumentParams) -> None:
+    uri = params.text_document.uri
+    doc = ls.workspace.get_text_document(uri)  # pygls has applied the incremental changes
+    ls.state.set_text(uri, doc.source)
+    ls.schedule(uri, params.text_document.version)
+
+
+@server.feature(lsp.TEXT_DOCUMENT_DID_CLOSE)
+def did_close(ls: TdlServer, params: lsp.DidCloseTextDocumentParams) -> None:
+    uri = params.text_document.uri
+    ls.state.open.discard(uri)
+    if not ls.state.load_from_disk(uri):  # not on disk (any more): forget it
+        ls.state.remove(uri)
+    ls.schedule(uri)
+
+
+@server.feature(lsp.WORKSPACE_DID_CHANGE_WATCHED_FILES)
+def did_change_watched(ls: TdlServer, params: lsp.DidChangeWatchedFilesParams) -> None:
+    for change in params.changes:
+        if not change.uri.endswith(".tdl"):
+            continue
+        if change.type == lsp.FileChangeType.Deleted:
+            if change.uri not in ls.state.open:
+                ls.state.remove(change.uri)
+        else:
+            ls.state.load_from_disk(change.uri)
+    ls.schedule()
+
+
+FILE_FILTER = lsp.FileOperationRegistrationOptions(filters=[
+    lsp.FileOperationFilter(pattern=lsp.FileOperationPattern(glob="**/*.tdl"))])
+
+
+@server.feature(lsp.WORKSPACE_DID_CREATE_FILES, FILE_FILTER)
+def did_create(ls: TdlServer, params: lsp.CreateFilesParams) -> None:
+    for f in params.files:
+        ls.state.load_from_disk(f.uri)
+    ls.schedule()
+
+
+@server.feature(lsp.WORKSPACE_DID_DELETE_FILES, FILE_FILTER)
+def did_delete(ls: TdlServer, params: lsp.DeleteFilesParams) -> None:
+    for f in params.files:
+        ls.state.remove(f.uri)
+    ls.schedule()
+
+
+@server.feature(lsp.WORKSPACE_DID_RENAME_FILES, FILE_FILTER)
+def did_rename(ls: TdlServer, params: lsp.RenameFilesParams) -> None:
+    for f in params.files:
+        text = ls.state.text(f.old_uri)
+        was_open = f.old_uri in ls.state.open
+        ls.state.remove(f.old_uri)
+        if f.new_uri.endswith(".tdl"):
+            if was_open:
+                ls.state.open.add(f.new_uri)
+                ls.state.set_text(f.new_uri, text)
+            else:
+                ls.state.load_from_disk(f.new_uri)
+    ls.schedule()
+
+
+@server.feature(lsp.TEXT_DOCUMENT_DIAGNOSTIC,
+                lsp.DiagnosticOptions(identifier="tdl", inter_file_dependencies=True, workspace_diagnostics=False))
+@guarded(lambda: lsp.RelatedFullDocumentDiagnosticReport(items=[]))
+def pull_diagnostics(ls: TdlServer, params: lsp.DocumentDiagnosticParams):
+    return lsp.RelatedFullDocumentDiagnosticReport(items=ls.state.diagnostics_for(params.text_document.uri))
+
+
+# ----------------------------------------------------------------------------- features
+
+
+@server.feature(lsp.TEXT_DOCUMENT_COMPLETION,
+                lsp.CompletionOptions(trigger_characters=['"', "(", ",", " "], resolve_provider=False))
+@guarded(lambda: lsp.CompletionList(is_incomplete=False, items=[]))
+def completion(ls: TdlServer, params: lsp.CompletionParams):
+    uri = params.text_document.uri
+    return features.completion(ls.state, uri, _pos(ls, uri, params.position))
+
+
+@server.feature(lsp.TEXT_DOCUMENT_DEFINITION)
+@guarded(list)
+def definition(ls: TdlServer, params: lsp.DefinitionParams):
+    uri = params.text_document.uri
+    return features.definition(ls.state, uri, _pos(ls, uri, params.position))
+
+
+@server.feature(lsp.TEXT_DOCUMENT_REFERENCES)
+@guarded(list)
+def references(ls: TdlServer, params: lsp.ReferenceParams):
+    uri = params.text_document.uri
+    return features.references(ls.state, uri, _pos(ls, uri, params.position), params.context.include_declaration)
+
+
+@server.feature(lsp.TEXT_DOCUMENT_HOVER)
+@guarded(None)
+def hover(ls: TdlServer, params: lsp.HoverParams):
+    uri = params.text_document.uri
+    return features.hover(ls.state, uri, _pos(ls, uri, params.position))
+
+
+@server.feature(lsp.TEXT_DOCUMENT_PREPARE_RENAME)
+@guarded(None)
+def prepare_rename(ls: TdlServer, params: lsp.PrepareRenameParams):
+    uri = params.text_document.uri
+    return features.prepare_rename(ls.state, uri, _pos(ls, uri, params.position))
+
+
+@server.feature(lsp.TEXT_DOCUMENT_RENAME, lsp.RenameOptions(prepare_provider=True))
+def rename(ls: TdlServer, params: lsp.RenameParams):
+    uri = params.text_document.uri
+    try:
+        return features.rename(ls.state, uri, _pos(ls, uri, params.position), params.new_name)
+    except ValueError:
+        raise  # an invalid new name: pygls answers the request with this error message
+    except Exception:  # noqa: BLE001
+        log.exception("rename failed")
+        return None
+
+
+@server.feature(lsp.TEXT_DOCUMENT_DOCUMENT_SYMBOL)
+@guarded(list)
+def document_symbol(ls: TdlServer, params: lsp.DocumentSymbolParams):
+    return features.document_symbols(ls.state, params.text_document.uri)
+
+
+@server.feature(lsp.WORKSPACE_SYMBOL)
+@guarded(list)
+def workspace_symbol(ls: TdlServer, params: lsp.WorkspaceSymbolParams):
+    return features.workspace_symbols(ls.state, params.query)
+
+
+@server.feature(lsp.TEXT_DOCUMENT_FOLDING_RANGE)
+@guarded(list)
+def folding_range(ls: TdlServer, params: lsp.FoldingRangeParams):
+    return features.folding_ranges(ls.state, params.text_document.uri)
+
+
+@server.feature(lsp.TEXT_DOCUMENT_SEMANTIC_TOKENS_FULL,
+                lsp.SemanticTokensLegend(token_types=features.TOKEN_TYPES, token_modifiers=features.TOKEN_MODIFIERS))
+@guarded(lambda: lsp.SemanticTokens(data=[]))
+def semantic_tokens(ls: TdlServer, params: lsp.SemanticTokensParams):
+    return features.semantic_tokens(ls.state, params.text_document.uri)
+
+
+@server.feature(lsp.TEXT_DOCUMENT_SIGNATURE_HELP, lsp.SignatureHelpOptions(trigger_characters=["(", ","]))
+@guarded(None)
+def signature_help(ls: TdlServer, params: lsp.SignatureHelpParams):
+    uri = params.text_document.uri
+    return features.signature_help(ls.state, uri, _pos(ls, uri, params.position))
+
+
+@server.feature(lsp.TEXT_DOCUMENT_CODE_ACTION, lsp.CodeActionOptions(code_action_kinds=[lsp.CodeActionKind.QuickFix]))
+@guarded(list)
+def code_action(ls: TdlServer, params: lsp.CodeActionParams):
+    return features.code_actions(ls.state, params.text_document.uri, params.context.diagnostics)
+
+
+# ----------------------------------------------------------------------------- entry point
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="tdl-lsp", description="TDL language server")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--stdio", action="store_true", help="talk over stdin/stdout (the default)")
+    mode.add_argument("--tcp", action="store_true", help="listen on a TCP port")
+    mode.add_argument("--ws", action="store_true", help="listen for a WebSocket connection")
+    parser.add_argument("--host", default="127.0.0.1")
+    parser.add_argument("--port", type=int, default=2087)
+    parser.add_argument("--log-file", help="write the server log here (stdout is the protocol channel)")
+    parser.add_argument("--log-level", default="INFO")
+    args = parser.parse_args(argv)
+    target = {"filename": args.log_file} if args.log_file else {"stream": sys.stderr}
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s", **target)
+    if args.tcp:
+        server.start_tcp(args.host, args.port)
+    elif args.ws:
+        server.start_ws(args.host, args.port)
+    else:
+        server.start_io()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,169 @@
+"""The server's view of the workspace: a tdl_core Workspace keyed by URI, fed from disk and editors.
+
+Open documents override what is on disk; files on disk are indexed at start and followed through
+file-watcher and file-operation notifications. Everything LSP-specific about positions (UTF-16
+columns) is converted here, once, at the edge.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+from urllib.parse import unquote, urlparse
+
+from lsprotocol import types as lsp
+from pygls.uris import from_fs_path
+
+from tdl_core import Diagnostic, Range, Severity, Workspace
+from tdl_core.files import read_text
+from tdl_core.text import LineIndex, Position
+
+log = logging.getLogger("tdl_lsp")
+
+SEVERITY = {
+    Severity.ERROR: lsp.DiagnosticSeverity.Error,
+    Severity.WARNING: lsp.DiagnosticSeverity.Warning,
+    Severity.INFORMATION: lsp.DiagnosticSeverity.Information,
+    Severity.HINT: lsp.DiagnosticSeverity.Hint,
+}
+
+
+def uri_to_path(uri: str) -> str | None:
+    parsed = urlparse(uri)
+    if parsed.scheme != "file":
+        return None
+    return unquote(parsed.path)
+
+
+def path_to_uri(path: str | os.PathLike) -> str:
+    return from_fs_path(str(path)) or Path(path).resolve().as_uri()
+
+
+def _units(ch: str, encoding: str) -> int:
+    if encoding == "utf-8":
+        return len(ch.encode("utf-8"))
+    if encoding == "utf-32":
+        return 1
+    return 2 if ord(ch) > 0xFFFF else 1
+
+
+class Lines:
+    """Column conversion for one text, to the position encoding agreed with the client (UTF-16 unless
+    the client offered another). ASCII lines (the usual case) convert for free."""
+
+    def __init__(self, text: str, encoding: str = "utf-16") -> None:
+        self.index = LineIndex(text)
+        self.encoding = encoding
+
+    def _line(self, n: int) -> str:
+        return self.index.line_text(n)
+
+    def to_lsp(self, pos: Position) -> lsp.Position:
+        line = self._line(pos.line)
+        col = pos.column
+        if not line.isascii() and self.encoding != "utf-32":
+            col = sum(_units(ch, self.encoding) for ch in line[:col])
+        return lsp.Position(line=pos.line, character=col)
+
+    def range_to_lsp(self, rng: Range) -> lsp.Range:
+        return lsp.Range(start=self.to_lsp(rng.start), end=self.to_lsp(rng.end))
+
+    def from_lsp(self, pos: lsp.Position) -> Position:
+        line = self._line(pos.line)
+        col = pos.character
+        if not line.isascii() and self.encoding != "utf-32":
+            units, i = 0, 0
+            while i < len(line) and units < col:
+                units += _units(line[i], self.encoding)
+                i += 1
+            col = i
+        return Position(pos.line, min(col, len(line)))
+
+
+class ServerState:
+    def __init__(self) -> None:
+        self.ws = Workspace()
+        self.open: set[str] = set()  # URIs the editor has open (their text wins over disk)
+        self.roots: list[str] = []
+        self._lines: dict[str, tuple[int, Lines]] = {}
+        self.published: dict[str, list] = {}
+        self.encoding = "utf-16"
+
+    # ----- documents
+    def text(self, uri: str) -> str:
+        doc = self.ws.document(uri)
+        return doc.text if doc else ""
+
+    def lines(self, uri: str) -> Lines:
+        text = self.text(uri)
+        cached = self._lines.get(uri)
+        if cached is None or cached[0] != id(text):
+            cached = (id(text), Lines(text, self.encoding))
+            self._lines[uri] = cached
+        return cached[1]
+
+    def set_text(self, uri: str, text: str) -> None:
+        self.ws.set_document(uri, text)
+
+    def load_from_disk(self, uri: str) -> bool:
+        if uri in self.open:
+            return False
+        path = uri_to_path(uri)
+        if path is None:
+            return False
+        text, err = read_text(Path(path))
+        if err is not None:
+            log.warning("cannot index %s: %s", path, err.message)
+            self.ws.remove_document(uri)
+            return True
+        self.ws.set_document(uri, text)
+        return True
+
+    def remove(self, uri: str) -> None:
+        self.open.discard(uri)
+        self.ws.remove_document(uri)
+        self._lines.pop(uri, None)
+
+    def index_folder(self, folder: str) -> int:
+        count = 0
+        for root, dirs, files in os.walk(folder):
+            dirs[:] = [d for d in dirs if not d.startswith(".") and d not in ("node_modules", "build", "install", "log")]
+            for name in files:
+                if name.endswith(".tdl"):
+                    uri = path_to_uri(os.path.join(root, name))
+                    if uri not in self.open and self.load_from_disk(uri):
+                        count += 1
+        return count
+
+    # ----- diagnostics
+    def lsp_diagnostic(self, d: Diagnostic, lines: Lines) -> lsp.Diagnostic:
+        related = None
+        if d.related:
+            related = [lsp.DiagnosticRelatedInformation(
+                location=lsp.Location(uri=r.file, range=self.lines(r.file).range_to_lsp(r.range)),
+                message=r.message) for r in d.related]
+        tags = [lsp.DiagnosticTag.Unnecessary] if d.code == "TDL301" else None
+        return lsp.Diagnostic(range=lines.range_to_lsp(d.range), message=d.message,
+                              severity=SEVERITY[d.severity], code=d.code, source="tdl",
+                              related_information=related, data=d.data, tags=tags)
+
+    def diagnostics_for(self, uri: str) -> list[lsp.Diagnostic]:
+        lines = self.lines(uri)
+        return [self.lsp_diagnostic(d, lines) for d in self.ws.diagnostics(uri).get(uri, [])]
+
+    def changed_diagnostics(self) -> dict[str, list[lsp.Diagnostic]]:
+        """Diagnostics of every file whose set differs from what was last published."""
+        out = {}
+        all_diags = self.ws.diagnostics()
+        for uri, diags in all_diags.items():
+            key = [(d.code, d.message, d.range, d.severity) for d in diags]
+            if self.published.get(uri) != key:
+                self.published[uri] = key
+                lines = self.lines(uri)
+                out[uri] = [self.lsp_diagnostic(d, lines) for d in diags]
+        for uri in list(self.published):
+            if uri not in all_diags:
+                del self.published[uri]
+                out[uri] = []
+        return out
