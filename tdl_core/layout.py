@@ -34,17 +34,23 @@ class TdlIndenter(PostLex):
       the block: no `_INDENT`/`_DEDENT` is produced inside it, so Python's own indentation is free.
     * Indentation problems never raise: a dedent to no open level is recorded in `problems` and the
       line is taken to belong to the nearest open level; the parse goes on.
-    * The first line sets the base level (a file may start indented, as one of the thesis's does).
+    * The first structural line is at the base level `self.base` whatever its own indentation (a
+      file may start indented, as one of the thesis's does: see `document_base`).
     """
 
     always_accept = ("_NL",)
 
     def __init__(self) -> None:
         self.problems: list[LayoutProblem] = []
+        self.base = 0  # width of the first line's level; set by the parser before each parse
+        self.last_real: Token | None = None  # last non-layout token yielded (for error positions)
+        self.prev_real: Token | None = None  # the one before it
 
     def process(self, stream: Iterator[Token]) -> Iterator[Token]:
         self.problems = []
-        levels: list[int] = []  # open indentation levels; levels[0] is the base
+        self.last_real = self.prev_real = None
+        base = self.base
+        levels: list[int] = [base]  # open indentation levels; levels[0] is the base
         code_level: int | None = None  # header level while inside a code block
         line_tokens: list[str] = []  # token types of the current structural line
         last: Token | None = None
@@ -80,27 +86,24 @@ class TdlIndenter(PostLex):
             while width < levels[-1] and len(levels) > 1:
                 levels.pop()
                 yield Token.new_borrow_pos("_DEDENT", "", nl)
-            if width != levels[-1] and len(levels) > 1:
+            if width != levels[-1]:
+                # A dedent to no open level (or below the first line's): taken as the nearest level.
                 self.problems.append(LayoutProblem(
                     nl.end_pos, nl.end_pos,
                     "unindent does not match any outer indentation level"))
-            # Below the base level (e.g. a file whose first line was indented): treat as the base.
 
         for tok in stream:
             if tok.type == "_NL":
-                if last is None and not levels:
-                    # Blank or comment lines before the first item: the item's indentation is the base.
-                    levels.append(indent_width(_nl_indent(tok.value)))
-                    yield tok
+                if last is None:
+                    yield tok  # blank or comment lines before the first item
                 else:
                     yield from handle_nl(tok)
-                last = tok
+                    last = tok
                 continue
-            if not levels:
-                levels.append(0)
             if code_level is None:
                 line_tokens.append(tok.type)
             last = tok
+            self.prev_real, self.last_real = self.last_real, tok
             yield tok
 
         # End of input (the parser strips trailing whitespace first): close the line and all levels.
@@ -167,17 +170,38 @@ def children(lines: list[Line], block: Block) -> list[Block]:
     return result
 
 
+def document_base(lines: list[Line]) -> int:
+    """The indentation width of a document's top level: that of its first non-blank line, except when
+    the next non-blank line is not indented more (the thesis's pc.tdl: `\trobot pc:` with its members
+    at one tab too), where the first line's indentation is taken as a slip and the base is 0."""
+    first = second = None
+    for ln in lines:
+        if ln.blank:
+            continue
+        if first is None:
+            first = ln
+        else:
+            second = ln
+            break
+    if first is None:
+        return 0
+    if second is not None and second.indent <= first.indent:
+        return 0
+    return first.indent
+
+
 def top_level(lines: list[Line]) -> list[Block]:
-    """Top-level blocks of a file: those starting at a line no more indented than the first one."""
+    """Top-level blocks of a file: the first non-blank line, then every line no more indented than
+    the document's base (`document_base`)."""
     nonblank = [ln for ln in lines if not ln.blank]
     if not nonblank:
         return []
-    base = nonblank[0].indent
+    base = document_base(lines)
     result: list[Block] = []
     start = None
     prev = None
     for ln in nonblank:
-        if ln.indent <= base:
+        if start is None or ln.indent <= base:
             if start is not None:
                 result.append(Block(start, prev))
             start = ln.number

@@ -22,8 +22,16 @@ from .model import (ActionRef, CodeBlock, CompositeTask, Document, Parameter, Pu
                     RosNode, SimpleAction, Task)
 from .text import LineIndex, Range, indent_width, leading_whitespace
 
-START_SYMBOLS = ["start", "robot_head", "robot_member", "published_head", "topic",
-                 "composite_head", "task", "task_head", "action_ref"]
+START_SYMBOLS = ["start", "robot_head_line", "robot_member", "published_head_line", "topic",
+                 "composite_head_line", "task", "task_head_line", "action_ref"]
+
+_LAYOUT_TOKENS = frozenset({"_NL", "_INDENT", "_DEDENT"})
+
+
+def _positioned(node) -> bool:
+    """Which children give a tree its position: not the layout tokens, so that an element's range
+    ends at its last real token and not at the next line's indentation."""
+    return not (isinstance(node, Token) and node.type in _LAYOUT_TOKENS)
 
 _lock = threading.Lock()
 
@@ -33,7 +41,7 @@ def _parser() -> tuple[Lark, layout.TdlIndenter]:
     grammar = resources.files(__package__).joinpath("tdl.lark").read_text(encoding="utf-8")
     post = layout.TdlIndenter()
     lark = Lark(grammar, parser="lalr", lexer="contextual", postlex=post, start=START_SYMBOLS,
-                propagate_positions=True, maybe_placeholders=True, cache=False)
+                propagate_positions=_positioned, maybe_placeholders=True, cache=False)
     return lark, post
 
 
@@ -70,40 +78,86 @@ class _Failure(Exception):
         self.start, self.end, self.message, self.code = start, end, message, code
 
 
-def _parse_fragment(text: str, start: str) -> tuple[Tree, list[layout.LayoutProblem]]:
+def _line_start_content(text: str, pos: int) -> int:
+    """Offset of the first non-blank character of the line holding `pos`."""
+    start = text.rfind("\n", 0, pos) + 1
+    while start < pos and text[start] in " \t\f":
+        start += 1
+    return start
+
+
+def _line_content_end(text: str, pos: int) -> int:
+    """Offset of the end of the line holding `pos`, trailing whitespace excluded (at least `pos`)."""
+    end = text.find("\n", pos)
+    end = len(text) if end == -1 else end
+    while end > pos and text[end - 1] in " \t\f\r":
+        end -= 1
+    return end
+
+
+def _token_failure(text: str, e: UnexpectedToken, post: layout.TdlIndenter) -> _Failure:
+    tok: Token = e.token
+    expected = set(e.expected or ())
+    try:  # what the parser accepts here (the lexer's fallback reports what it could lex, _NL included)
+        expected = {t for t in e.state.parse_conf.states[e.state.position]
+                    if t.isupper() or t.startswith("$")} or expected
+    except (AttributeError, KeyError, TypeError):
+        pass
+    # The last real token before the failing one: a missing ':' is reported right after the name,
+    # not after a trailing comment or at the next line.
+    prev = post.prev_real if tok is post.last_real else post.last_real
+    after = prev.end_pos if prev is not None and prev.end_pos is not None else None
+    if expected and expected <= {"_INDENT"}:
+        # A header whose block is missing (the next line is not indented more): point at the header.
+        if after is not None:
+            start = _line_start_content(text, prev.start_pos)
+            return _Failure(start, after, "expected an indented block after this line "
+                                          "(a block cannot be empty)", "TDL002")
+        pos = tok.start_pos or 0
+        return _Failure(pos, pos, "expected an indented block here (a block cannot be empty)", "TDL002")
+    if tok.type == "$END":
+        pos = after if after is not None else len(text)
+        return _Failure(pos, pos, f"unexpected end of input; expected {_expected(expected)}")
+    if tok.type == "_INDENT":
+        pos = tok.end_pos or 0
+        return _Failure(pos, _line_content_end(text, pos), f"unexpected indent; expected {_expected(expected)}",
+                        "TDL002")
+    if tok.type in ("_NL", "_DEDENT"):
+        pos = after if after is not None else (tok.start_pos or 0)
+        return _Failure(pos, pos, f"unexpected end of line; expected {_expected(expected)}")
+    value = str(tok)
+    start = tok.start_pos or 0
+    if tok.type == "CODE_LINE":
+        # The contextual lexer found no TDL token here and lark's fallback lexer matched the rest of
+        # the line as code: name the first character or word only.
+        if value[:1] in "\"'":
+            return _Failure(start, _line_content_end(text, start), "unterminated string")
+        m = re.match(r"[A-Za-z_][A-Za-z0-9_]*|\d+|\S", value)
+        value = m.group() if m else value[:1]
+        return _Failure(start, start + len(value), f"unexpected {value!r}; expected {_expected(expected)}")
+    end = tok.end_pos if tok.end_pos is not None else start + len(value)
+    return _Failure(start, end, f"unexpected {value!r}; expected {_expected(expected)}")
+
+
+def _parse_fragment(text: str, start: str, base: int = 0) -> tuple[Tree, list[layout.LayoutProblem]]:
+    """Parse `text` from the start symbol `start`; its first line is at indentation width `base`."""
     lark, post = _parser()
     text = text.rstrip()  # trailing blank lines must not open a block at the end of the input
     with _lock:
+        post.base = base
         try:
             tree = lark.parse(text, start=start)
         except UnexpectedToken as e:
-            tok: Token = e.token
-            if tok.type == "$END":
-                raise _Failure(len(text), len(text), f"unexpected end of input; expected {_expected(e.expected)}")
-            if "_INDENT" in e.expected and tok.type in ("_DEDENT", "NAME", "_NL") or (
-                    tok.type in ("_DEDENT",) and e.expected <= {"_INDENT", "CODE_LINE"}):
-                pos = tok.start_pos or 0
-                raise _Failure(pos, pos, "expected an indented block here (a block cannot be empty)", "TDL002")
-            if tok.type == "_INDENT":
-                pos = tok.end_pos or 0
-                raise _Failure(pos, pos, f"unexpected indent; expected {_expected(e.expected)}", "TDL002")
-            if tok.type == "_DEDENT":
-                pos = tok.start_pos or 0
-                raise _Failure(pos, pos, f"unexpected end of block; expected {_expected(e.expected)}")
-            if tok.type == "_NL":
-                pos = tok.start_pos or 0
-                raise _Failure(pos, pos, f"unexpected end of line; expected {_expected(e.expected)}")
-            value = str(tok)
-            raise _Failure(tok.start_pos, tok.end_pos or tok.start_pos + len(value),
-                           f"unexpected {value!r}; expected {_expected(e.expected)}")
+            raise _token_failure(text, e, post) from None
         except UnexpectedCharacters as e:
-            end = e.pos_in_stream + 1
-            raise _Failure(e.pos_in_stream, end, f"unexpected character {text[e.pos_in_stream]!r}; "
-                                                 f"expected {_expected(e.allowed or [])}")
+            pos = min(max(e.pos_in_stream, 0), len(text))
+            char = text[pos:pos + 1]
+            raise _Failure(pos, min(pos + 1, len(text)), f"unexpected character {char!r}; "
+                                                         f"expected {_expected(e.allowed or [])}") from None
         except UnexpectedEOF as e:
-            raise _Failure(len(text), len(text), f"unexpected end of input; expected {_expected(e.expected)}")
+            raise _Failure(len(text), len(text), f"unexpected end of input; expected {_expected(e.expected)}") from None
         except (UnexpectedInput, LarkError) as e:  # any other lark failure is still a syntax error
-            raise _Failure(0, 0, f"syntax error: {e}")
+            raise _Failure(0, 0, f"syntax error: {e}") from None
         return tree, list(post.problems)
 
 
@@ -138,15 +192,18 @@ class _Builder:
     def parse(self) -> Document:
         robots: list[Robot] = []
         composites: list[CompositeTask] = []
+        base = layout.document_base(self.lines)
         try:
-            tree, problems = _parse_fragment(self.text, "start")
+            tree, problems = _parse_fragment(self.text, "start", base)
             self._layout(problems)
             for item in tree.children:
                 self._item(item, robots, composites)
         except _Failure:
             self.diagnostics.clear()
-            for block in layout.top_level(self.lines):
-                self._recover_item(block, robots, composites)
+            for n, block in enumerate(layout.top_level(self.lines)):
+                if n > 0 and self.lines[block.first].indent != base:
+                    self._misaligned(block)
+                self._recover_item(block, robots, composites, base if n == 0 else None)
         return Document(self.file, self.text, tuple(robots), tuple(composites), tuple(self.diagnostics))
 
     def _layout(self, problems: list[layout.LayoutProblem]) -> None:
@@ -158,22 +215,58 @@ class _Builder:
         end = self.lines[block.last].end
         return start, self.text[start:end]
 
-    def _try(self, block: layout.Block, start_symbol: str, *, header_only: bool = False) -> Tree | None:
-        """Parse one block (or just its header line) alone; record the failure as a diagnostic."""
+    def _attempt(self, block: layout.Block, start_symbol: str, base: int | None = None,
+                 *, header_only: bool = False) -> tuple[Tree | None, Diagnostic | None]:
+        """Parse one block (or just its header line) alone. Returns the tree, or the diagnostic that
+        says why it does not parse (not yet recorded). Layout problems of a success are recorded."""
         if header_only:
             block = layout.Block(block.first, block.first)
         offset, fragment = self._fragment(block)
         self.base = offset
+        if base is None:
+            base = self.lines[block.first].indent
         try:
-            tree, problems = _parse_fragment(fragment, start_symbol)
-            self._layout(problems)
-            return tree
+            tree, problems = _parse_fragment(fragment, start_symbol, base)
         except _Failure as f:
-            self.diagnostics.append(diag(f.code, f.message, self.file, self.rng(f.start, f.end)))
-            return None
+            return None, diag(f.code, f.message, self.file, self.rng(f.start, f.end))
+        self._layout(problems)
+        return tree, None
 
-    def _recover_item(self, block: layout.Block, robots: list, composites: list) -> None:
-        tree = self._try_quiet(block, "start")
+    def _try(self, block: layout.Block, start_symbol: str, base: int | None = None,
+             *, header_only: bool = False) -> Tree | None:
+        """`_attempt`, recording the failure as a diagnostic."""
+        tree, failure = self._attempt(block, start_symbol, base, header_only=header_only)
+        if failure is not None:
+            self.diagnostics.append(failure)
+        return tree
+
+    def _line_range(self, number: int) -> Range:
+        """The text of one line, without its indentation and trailing whitespace."""
+        line = self.lines[number]
+        body = self.text[line.start:line.end]
+        lead = len(body) - len(body.lstrip(" \t\f"))
+        return self.index.range(line.start + lead, line.start + len(body.rstrip()))
+
+    def _misaligned(self, block: layout.Block) -> None:
+        self.diagnostics.append(diag("TDL002", "unindent does not match any outer indentation level",
+                                     self.file, self._line_range(block.first)))
+
+    def _children(self, block: layout.Block, what: str) -> list[layout.Block]:
+        """The blocks inside `block`; an empty block, or a child indented unlike the first, is TDL002."""
+        kids = layout.children(self.lines, block)
+        if not kids:
+            self.diagnostics.append(diag("TDL002", f"expected an indented block after this line ({what})",
+                                         self.file, self._line_range(block.first)))
+            return kids
+        width = self.lines[kids[0].first].indent
+        for k in kids[1:]:
+            if self.lines[k.first].indent != width:
+                self._misaligned(k)
+        return kids
+
+    def _recover_item(self, block: layout.Block, robots: list, composites: list, base: int | None) -> None:
+        before = len(self.diagnostics)
+        tree, failure = self._attempt(block, "start", base)
         if tree is not None:
             for item in tree.children:
                 self._item(item, robots, composites)
@@ -183,39 +276,31 @@ class _Builder:
         m = _HEADER_RE.match(head_text)
         kind = m.group(1) if m else None
         if kind == "robot":
-            head = self._try(block, "robot_head", header_only=True)
+            head = self._try(block, "robot_head_line", base, header_only=True)
             name, name_range = self._recovered_name(head, m, header)
             members = []
-            for child in layout.children(self.lines, block):
+            for child in self._children(block, "a robot needs at least one member"):
                 sub = self._recover_member(child)
                 if sub is not None:
                     members.append((self.base, sub))
             robots.append(self._robot_from_parts(name, name_range, block, members))
         elif kind == "compositeTask":
-            head = self._try(block, "composite_head", header_only=True)
+            head = self._try(block, "composite_head_line", base, header_only=True)
+            head_base = self.base
             name, name_range = self._recovered_name(head, m, header)
             params = ()
             if head is not None:
                 params = self._params(head.children[2])
             tasks = []
-            for child in layout.children(self.lines, block):
+            for child in self._children(block, "a composite task needs at least one task"):
                 t = self._recover_task(child)
                 if t is not None:
                     tasks.append(t)
+            self.base = head_base
             composites.append(CompositeTask(name, self.file, self._block_range(block), name_range,
                                             params, tuple(tasks)))
-        else:
-            self._try(block, "start")  # reports the error at its exact place
-
-    def _try_quiet(self, block: layout.Block, start_symbol: str) -> Tree | None:
-        offset, fragment = self._fragment(block)
-        self.base = offset
-        try:
-            tree, problems = _parse_fragment(fragment, start_symbol)
-        except _Failure:
-            return None
-        self._layout(problems)
-        return tree
+        if len(self.diagnostics) == before and failure is not None:
+            self.diagnostics.append(failure)  # the block fails as a whole: never stay silent about it
 
     def _recovered_name(self, head: Tree | None, m: re.Match | None, header: layout.Line) -> tuple[str, Range]:
         if head is not None:
@@ -227,42 +312,51 @@ class _Builder:
         return "?", self.index.range(header.start, header.end)
 
     def _block_range(self, block: layout.Block) -> Range:
-        return self.index.range(self.lines[block.first].start, self.lines[block.last].end)
+        first = self._line_range(block.first)
+        last = self._line_range(block.last)
+        return Range(first.start, last.end)
 
     def _recover_member(self, block: layout.Block) -> Tree | None:
-        tree = self._try_quiet(block, "robot_member")
+        before = len(self.diagnostics)
+        tree, failure = self._attempt(block, "robot_member")
         if tree is not None:
             return tree
         header = self.text[self.lines[block.first].start:self.lines[block.first].end].strip()
+        result = None
         if header.startswith("PublishedData"):
-            head = self._try(block, "published_head", header_only=True)
+            head = self._try(block, "published_head_line", header_only=True)
             topics = []
-            for child in layout.children(self.lines, block):
+            for child in self._children(block, "PublishedData needs at least one topic"):
                 t = self._try(child, "topic")
                 if t is not None:
                     topics.append((self.base, t))
             if head is not None:
-                return Tree("recovered_published", topics)
-            return None
-        self._try(block, "robot_member")
-        return None
+                result = Tree("recovered_published", topics)
+        if len(self.diagnostics) == before and failure is not None:
+            self.diagnostics.append(failure)
+        return result
 
     def _recover_task(self, block: layout.Block) -> Task | None:
-        tree = self._try_quiet(block, "task")
+        before = len(self.diagnostics)
+        tree, failure = self._attempt(block, "task")
         if tree is not None:
             return self._task(tree)
-        head = self._try(block, "task_head", header_only=True)
+        header = self.lines[block.first]
+        head = self._try(block, "task_head_line", header_only=True)
         head_base = self.base
         refs = []
-        for child in layout.children(self.lines, block):
+        for child in self._children(block, "a task needs at least one action"):
             t = self._try(child, "action_ref")
             if t is not None:
                 refs.append(self._action_ref(t))
-        if head is None:
+        if len(self.diagnostics) == before and failure is not None:
+            self.diagnostics.append(failure)
+        m = _HEADER_RE.match(self.text[header.start:header.end])
+        if head is None and not (m and m.group(1) == "task"):
             return None
         self.base = head_base
-        name_tok = head.children[1]
-        return Task(str(name_tok), self._block_range(block), self.tok_range(name_tok), tuple(refs))
+        name, name_range = self._recovered_name(head, m, header)
+        return Task(name, self._block_range(block), name_range, tuple(refs))
 
     # ----- tree → model
     def _item(self, item: Tree, robots: list, composites: list) -> None:
