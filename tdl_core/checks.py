@@ -6,6 +6,7 @@ import ast
 import difflib
 import re
 import warnings
+from functools import lru_cache
 from collections import defaultdict
 from typing import TYPE_CHECKING, Iterable
 
@@ -32,25 +33,33 @@ def _code_range(block: CodeBlock, line0: int, col0: int, line1: int | None = Non
     return Range(Position(sl, sc), Position(el, ec))
 
 
+@lru_cache(maxsize=8192)
+def python_syntax_error(source: str) -> tuple[str, int, int, int | None, int | None] | None:
+    """The first syntax error of `source` as (message, line, column, end line, end column), 0-based,
+    or None. Cached by text: while a user types, only the edited block is parsed again."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # invalid escape sequences etc. are Python's business
+            ast.parse(source)
+    except SyntaxError as e:
+        end_line = (e.end_lineno - 1) if e.end_lineno else None
+        end_col = (e.end_offset - 1) if e.end_offset and e.end_offset > 0 else None
+        return (e.msg or "invalid syntax", (e.lineno or 1) - 1, max((e.offset or 1) - 1, 0), end_line, end_col)
+    except (ValueError, RecursionError, MemoryError) as e:  # e.g. null bytes, absurd nesting
+        return (str(e), 0, 0, None, None)
+    return None
+
+
 def check_python(block: CodeBlock, file: str) -> list[Diagnostic]:
     """TDL201: a syntax error in a Python block, at its exact place in the .tdl file.
 
     `ast.parse` is used (not `compile`): a simple action is a function body, so `return` is legal.
     """
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # invalid escape sequences etc. are Python's business
-            ast.parse(block.dedented, filename=file)
-    except SyntaxError as e:
-        line = (e.lineno or 1) - 1
-        col = max((e.offset or 1) - 1, 0)
-        end_line = (e.end_lineno - 1) if e.end_lineno else None
-        end_col = (e.end_offset - 1) if e.end_offset and e.end_offset > 0 else None
-        msg = e.msg or "invalid syntax"
-        return [diag("TDL201", f"Python: {msg}", file, _code_range(block, line, col, end_line, end_col))]
-    except (ValueError, RecursionError, MemoryError) as e:  # e.g. null bytes, absurd nesting
-        return [diag("TDL201", f"Python: {e}", file, block.range)]
-    return []
+    error = python_syntax_error(block.dedented)
+    if error is None:
+        return []
+    msg, line, col, end_line, end_col = error
+    return [diag("TDL201", f"Python: {msg}", file, _code_range(block, line, col, end_line, end_col))]
 
 
 def yaml_source(block: CodeBlock) -> str:

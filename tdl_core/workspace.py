@@ -14,7 +14,7 @@ from functools import cached_property
 from . import checks
 from .diagnostics import Diagnostic, sort_key
 from .model import ActionRef, CompositeTask, Document, Robot, SimpleAction, Task
-from .parser import parse_document
+from .incremental import IncrementalParser
 
 
 @dataclass(frozen=True)
@@ -55,13 +55,14 @@ class Workspace:
         self._docs: dict[str, Document] = {}
         self._doc_diags: dict[str, list[Diagnostic]] = {}
         self._version = 0
+        self._parser = IncrementalParser()
 
     # ----- documents
     def set_document(self, file: str, text: str) -> Document:
         old = self._docs.get(file)
         if old is not None and old.text == text:
             return old
-        doc = parse_document(file, text)
+        doc = self._parser.parse(file, text)
         self._docs[file] = doc
         self._doc_diags[file] = list(doc.diagnostics) + checks.check_document(doc)
         self._changed()
@@ -70,6 +71,7 @@ class Workspace:
     def remove_document(self, file: str) -> None:
         if self._docs.pop(file, None) is not None:
             self._doc_diags.pop(file, None)
+            self._parser.forget(file)
             self._changed()
 
     def document(self, file: str) -> Document | None:

@@ -1,0 +1,125 @@
+"""Incremental re-parsing for editors: only the top-level blocks whose text changed are parsed again.
+
+A document is cut into its top-level blocks (robots, composite tasks). Each block is parsed alone
+(exactly as the recovering parser would) and the result is cached by the block's text. A block that
+moved up or down (lines inserted above it) is reused with its positions shifted, not re-parsed. The
+result equals `parse_document` of the whole text; a test compares the two on real and edited files.
+"""
+
+from __future__ import annotations
+
+import bisect
+import dataclasses
+from collections import OrderedDict
+
+from . import layout
+from .diagnostics import Diagnostic, Related
+from .model import CodeBlock, Document
+from .parser import parse_document
+from .text import Position, Range
+
+
+def _shift(obj, dl: int):
+    """A copy of a model object (or tuple of them) with every line number moved by `dl`."""
+    if isinstance(obj, Position):
+        return Position(obj.line + dl, obj.column)
+    if isinstance(obj, Range):
+        return Range(Position(obj.start.line + dl, obj.start.column), Position(obj.end.line + dl, obj.end.column))
+    if isinstance(obj, tuple):
+        return tuple(_shift(x, dl) for x in obj)
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        changes = {}
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            if isinstance(value, (Position, Range, tuple)) or (dataclasses.is_dataclass(value) and not isinstance(value, type)):
+                changes[f.name] = _shift(value, dl)
+        if isinstance(obj, CodeBlock):
+            changes["first_line"] = obj.first_line + dl
+        return dataclasses.replace(obj, **changes)
+    return obj
+
+
+class _Entry:
+    __slots__ = ("line", "robots", "composites", "diagnostics")
+
+    def __init__(self, line, robots, composites, diagnostics):
+        self.line, self.robots, self.composites, self.diagnostics = line, robots, composites, diagnostics
+
+
+class IncrementalParser:
+    """Parses documents block by block with a cache shared by all documents (bounded, LRU)."""
+
+    def __init__(self, max_blocks: int = 20000) -> None:
+        self._cache: OrderedDict[tuple[str, str], _Entry] = OrderedDict()
+        self.max_blocks = max_blocks
+        self.hits = 0
+        self.misses = 0
+
+    def parse(self, file: str, text: str) -> Document:
+        lines = layout.split_lines(text)
+        blocks = layout.top_level(lines)
+        if not blocks:
+            return parse_document(file, text)
+        spans = []  # (first line, key) per block
+        for i, block in enumerate(blocks):
+            start = lines[block.first].start
+            # A block's text runs to the start of the next one: blank lines and comments travel with it.
+            end = lines[blocks[i + 1].first].start if i + 1 < len(blocks) else len(text)
+            spans.append((block.first, (file, text[start:end])))
+        missing = sum(1 for _, key in spans if key not in self._cache)
+        if missing > max(2, len(spans) // 5):
+            return self._parse_whole(file, text, spans)
+        robots, composites, diags = [], [], []
+        for line, key in spans:
+            entry = self._cache.get(key)
+            if entry is None:
+                self.misses += 1
+                chunk = key[1]
+                doc = parse_document(file, "\n" * line + chunk if line else chunk)
+                entry = _Entry(line, doc.robots, doc.composite_tasks, doc.diagnostics)
+            else:
+                self.hits += 1
+                if entry.line != line:
+                    dl = line - entry.line
+                    entry = _Entry(line, _shift(entry.robots, dl), _shift(entry.composites, dl),
+                                   tuple(_shift_diag(d, dl) for d in entry.diagnostics))
+            self._store(key, entry)
+            robots.extend(entry.robots)
+            composites.extend(entry.composites)
+            diags.extend(entry.diagnostics)
+        return Document(file, text, tuple(robots), tuple(composites), tuple(diags))
+
+    def _parse_whole(self, file: str, text: str, spans) -> Document:
+        """Parse the whole text at once (cheapest when most blocks are new) and cache it per block."""
+        doc = parse_document(file, text)
+        starts = [line for line, _ in spans]
+        per_block = [([], [], []) for _ in spans]
+
+        def slot(line: int) -> int:
+            return max(bisect.bisect_right(starts, line) - 1, 0)
+
+        for r in doc.robots:
+            per_block[slot(r.range.start.line)][0].append(r)
+        for c in doc.composite_tasks:
+            per_block[slot(c.range.start.line)][1].append(c)
+        for d in doc.diagnostics:
+            per_block[slot(d.range.start.line)][2].append(d)
+        for (line, key), (rs, cs, ds) in zip(spans, per_block):
+            self._store(key, _Entry(line, tuple(rs), tuple(cs), tuple(ds)))
+        self.misses += len(spans)
+        return doc
+
+    def _store(self, key, entry: _Entry) -> None:
+        self._cache[key] = entry
+        self._cache.move_to_end(key)
+        if len(self._cache) > self.max_blocks:
+            self._cache.popitem(last=False)
+
+    def forget(self, file: str) -> None:
+        for key in [k for k in self._cache if k[0] == file]:
+            del self._cache[key]
+
+
+def _shift_diag(d: Diagnostic, dl: int) -> Diagnostic:
+    related = tuple(Related(r.file, _shift(r.range, dl), r.message) for r in d.related)
+    return dataclasses.replace(d, range=_shift(d.range, dl), related=related)
