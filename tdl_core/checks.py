@@ -217,7 +217,7 @@ def check_workspace(ws: "Workspace") -> list[Diagnostic]:
                 out.append(diag("TDL101", f"{kind} {name!r} is defined more than once", dup.file, dup.name_range,
                                 related=(Related(first.file, first.name_range, "first definition"),)))
     for ct in ws.composite_tasks():
-        out.extend(check_composite(ws, ct))
+        out.extend(ws.composite_diagnostics(ct))
     # TDL301 unused actions (only meaningful when the workspace defines tasks at all)
     if any(True for _ in ws.composite_tasks()):
         used = ws.referenced_action_names()

@@ -48,6 +48,8 @@ class _Index:
             for t, a in c.refs():
                 self.refs[a.name].append(Reference(c.file, c, t, a))
         self.capable_cache: dict[tuple, list[Robot]] = {}
+        self.capability_fingerprint = tuple(sorted(
+            (r.name, a.name, tuple(p.name for p in a.parameters)) for r in self.robots for a in r.simple_actions))
 
 
 class Workspace:
@@ -56,6 +58,9 @@ class Workspace:
         self._doc_diags: dict[str, list[Diagnostic]] = {}
         self._version = 0
         self._parser = IncrementalParser()
+        # check_composite results, reused while the composite task object and the robots' capabilities
+        # (names, actions, parameters) are unchanged: typing in a Python block re-checks nothing here.
+        self._composite_cache: dict[int, tuple[CompositeTask, tuple, list[Diagnostic]]] = {}
 
     # ----- documents
     def set_document(self, file: str, text: str) -> Document:
@@ -137,8 +142,20 @@ class Workspace:
         return cache[key]
 
     # ----- diagnostics
+    def composite_diagnostics(self, ct: CompositeTask) -> list[Diagnostic]:
+        fingerprint = self._index.capability_fingerprint
+        cached = self._composite_cache.get(id(ct))
+        if cached is not None and cached[0] is ct and cached[1] == fingerprint:
+            return cached[2]
+        result = checks.check_composite(self, ct)
+        self._composite_cache[id(ct)] = (ct, fingerprint, result)
+        return result
+
     @cached_property
     def _workspace_diagnostics(self) -> dict[str, list[Diagnostic]]:
+        live = {id(c) for c in self._index.composites}
+        for key in [k for k in self._composite_cache if k not in live]:
+            del self._composite_cache[key]
         result: dict[str, list[Diagnostic]] = defaultdict(list)
         for d in checks.check_workspace(self):
             result[d.file].append(d)
