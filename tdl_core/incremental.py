@@ -67,7 +67,9 @@ class IncrementalParser:
             end = lines[blocks[i + 1].first].start if i + 1 < len(blocks) else len(text)
             spans.append((block.first, (file, text[start:end])))
         missing = sum(1 for _, key in spans if key not in self._cache)
-        if missing > max(2, len(spans) // 5):
+        base = lines[blocks[0].first].indent
+        misaligned = any(lines[b.first].indent != base for b in blocks[1:])  # reported file-wide
+        if misaligned or missing > max(2, len(spans) // 5):
             return self._parse_whole(file, text, spans)
         robots, composites, diags = [], [], []
         for line, key in spans:
