@@ -42,9 +42,19 @@ def python_syntax_error(source: str) -> tuple[str, int, int, int | None, int | N
             warnings.simplefilter("ignore")  # invalid escape sequences etc. are Python's business
             ast.parse(source)
     except SyntaxError as e:
+        line = (e.lineno or 1) - 1
         end_line = (e.end_lineno - 1) if e.end_lineno else None
         end_col = (e.end_offset - 1) if e.end_offset and e.end_offset > 0 else None
-        return (e.msg or "invalid syntax", (e.lineno or 1) - 1, max((e.offset or 1) - 1, 0), end_line, end_col)
+        col = max((e.offset or 1) - 1, 0)
+        if isinstance(e, IndentationError):
+            # CPython's offsets for indentation errors point into (or past) the whitespace: mark the
+            # statement whose indentation is wrong instead, from its first character.
+            lines = source.split("\n")
+            if 0 <= line < len(lines) and lines[line].strip():
+                text = lines[line]
+                col = len(text) - len(text.lstrip(" \t\f"))
+                end_line, end_col = line, len(text.rstrip())
+        return (e.msg or "invalid syntax", line, col, end_line, end_col)
     except (ValueError, RecursionError, MemoryError) as e:  # e.g. null bytes, absurd nesting
         return (str(e), 0, 0, None, None)
     return None
@@ -104,7 +114,8 @@ def check_yaml(block: CodeBlock, file: str) -> list[Diagnostic]:
             col = col - len(expanded) + len(lead)
         return [diag("TDL202", f"YAML: {error}", file, _code_range(block, line, col))]
     if value is not None and not isinstance(value, dict):
-        return [diag("TDL202", "YAML: parameters must be a mapping of names to values", file, block.range)]
+        return [diag("TDL202", "YAML: parameters must be a mapping of names to values", file,
+                     Range(Position(*block.source_position(0, 0)), block.range.end))]
     return []
 
 
@@ -288,7 +299,9 @@ def _check_sync(ct: CompositeTask) -> list[Diagnostic]:
 
 def _check_cycles(ct: CompositeTask) -> list[Diagnostic]:
     """TDL106: the `after` edges, each task's sequence, and sync groups (merged nodes) form a cycle."""
-    refs = [ref for _, ref in ct.refs()]
+    pairs = list(ct.refs())
+    refs = [ref for _, ref in pairs]
+    task_of = {id(ref): task.name for task, ref in pairs}
     index = {id(r): i for i, r in enumerate(refs)}
     parent = list(range(len(refs)))
 
@@ -339,7 +352,8 @@ def _check_cycles(ct: CompositeTask) -> list[Diagnostic]:
             if color.get(nxt) == 1:
                 cycle = path[path.index(nxt):]
                 members = [refs[j] for j in range(len(refs)) if find(j) in set(cycle)]
-                names = ", ".join(f"{m.name}" + (f'(id="{m.id}")' if m.id else "") for m in members)
+                names = ", ".join(f"{m.name}" + (f'(id="{m.id}")' if m.id else "") + f" in task {task_of[id(m)]!r}"
+                                  for m in members)
                 first = members[0]
                 return [diag("TDL106", f"dependency cycle in composite task {ct.name!r}: {names} wait for each "
                                        "other (the mission would deadlock)", ct.file, first.range,
@@ -389,7 +403,11 @@ def _check_allocatable(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:
     for task in ct.tasks:
         robots = ws.capable_robots(task)
         options.append([r.name for r in robots])
-        if not robots and task.actions and all(ws.implementations(r.name) for r in task.actions):
+        # Only when each action on its own has an implementation taking its arguments (otherwise
+        # TDL102 or TDL103 already says what is wrong).
+        if not robots and task.actions and all(any(_accepts(a.arity, r.argument_count)
+                                                   for _, a in ws.implementations(r.name))
+                                               for r in task.actions):
             out.append(diag("TDL107", f"no single robot implements every action of task {task.name!r} "
                                       f"({', '.join(sorted({r.name for r in task.actions}))})",
                             ct.file, task.name_range))

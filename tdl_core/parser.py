@@ -64,7 +64,10 @@ def _describe(terminal: str) -> str:
 
 
 def _expected(names) -> str:
-    wanted = sorted({_describe(n) for n in names if n not in ("_DEDENT",)} or {_describe("_DEDENT")})
+    # The end of a block, or of the fragment being re-parsed, is named only when nothing else fits.
+    names = set(names)
+    wanted = sorted({_describe(n) for n in names - {"_DEDENT", "$END"}}
+                    or {_describe(n) for n in names & {"_DEDENT", "$END"}} or {"something else"})
     if len(wanted) > 6:
         wanted = wanted[:6] + ["…"]
     return ", ".join(wanted)
@@ -264,6 +267,21 @@ class _Builder:
                 self._misaligned(k)
         return kids
 
+    def _line_children(self, block: layout.Block, what: str) -> list[layout.Block]:
+        """Each non-blank line under a header whose children are one-liners (topics, action
+        references), as its own block; one indented unlike the first is TDL002 but still parsed."""
+        lines = [ln for ln in self.lines[block.first + 1: block.last + 1] if not ln.blank]
+        if not lines:
+            self._children(block, what)  # reports the empty block
+            return []
+        width = lines[0].indent
+        for ln in lines[1:]:
+            if ln.indent > width:
+                self.diagnostics.append(diag("TDL002", "unexpected indent", self.file, self._line_range(ln.number)))
+            elif ln.indent < width:
+                self._misaligned(layout.Block(ln.number, ln.number))
+        return [layout.Block(ln.number, ln.number) for ln in lines]
+
     def _recover_item(self, block: layout.Block, robots: list, composites: list, base: int | None) -> None:
         before = len(self.diagnostics)
         tree, failure = self._attempt(block, "start", base)
@@ -326,7 +344,7 @@ class _Builder:
         if header.startswith("PublishedData"):
             head = self._try(block, "published_head_line", header_only=True)
             topics = []
-            for child in self._children(block, "PublishedData needs at least one topic"):
+            for child in self._line_children(block, "PublishedData needs at least one topic"):
                 t = self._try(child, "topic")
                 if t is not None:
                     topics.append((self.base, t))
@@ -345,7 +363,7 @@ class _Builder:
         head = self._try(block, "task_head_line", header_only=True)
         head_base = self.base
         refs = []
-        for child in self._children(block, "a task needs at least one action"):
+        for child in self._line_children(block, "a task needs at least one action"):
             t = self._try(child, "action_ref")
             if t is not None:
                 refs.append(self._action_ref(t))
