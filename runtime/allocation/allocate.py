@@ -1,0 +1,158 @@
+"""``allocate``: the one entry point, choosing the method and explaining the result.
+
+Methods:
+
+``thesis``
+    Algorithm 1 of the thesis, faithfully (``thesis.py``): the baseline.
+``default``
+    Maximises the number of served composite tasks, then minimises total cost:
+
+    * if all tasks that can be served at all can be served *together*, one
+      rectangular assignment over all their sub-tasks is the exact optimum;
+    * otherwise the LP-guided heuristic (``heuristic.py``) gives an answer
+      fast, and on instances of up to ``ILP_MAX_PAIRS`` allowed (robot,
+      sub-task) pairs the exact ILP (``exact.py``) then runs in the time left;
+    * every answer comes with proven bounds (``relaxation.py``).
+``optimal``
+    Like ``default`` but the ILP is tried whatever the size (with a longer
+    default time limit): the optimum when it finishes, the best found plus
+    bounds when it does not.
+
+The time limit bounds the solver phases (LP, local search, ILP); building the
+cost matrix and the final assignment are fast polynomial steps outside it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+
+from .assignment import Plan, assign, better, plan_cost
+from .costs import CostModel
+from .exact import solve_ilp
+from .feasibility import Feasibility
+from .heuristic import heuristic
+from .model import Allocation, Assignment, CompositeTask, Reason, Robot, Unassigned
+from .problem import Problem, build_problem
+from .relaxation import candidate_edges, cost_lower_bound, served_upper_bound
+from .thesis import allocate_thesis
+
+METHODS = ("default", "thesis", "optimal")
+DEFAULT_TIME_LIMIT = {"default": 1.0, "optimal": 30.0, "thesis": math.inf}
+"""Seconds; ``thesis`` is a polynomial greedy and needs no limit."""
+ILP_MAX_PAIRS = 4000
+"""``default`` runs the exact ILP only up to this many allowed (robot, sub-task) pairs."""
+HEURISTIC_SHARE = 0.3
+"""Share of the budget the heuristic may use when the ILP runs after it."""
+
+
+def allocate(
+    robots: Sequence[Robot],
+    composite_tasks: Sequence[CompositeTask],
+    method: str = "default",
+    time_limit: float | None = None,
+    cost_model: CostModel | None = None,
+) -> Allocation:
+    """Allocate robots to composite tasks (pure: no I/O, no ROS).
+
+    ``cost_model`` defaults to great-circle distance (see ``costs.py``);
+    ``time_limit`` (seconds) defaults to ``DEFAULT_TIME_LIMIT[method]``.
+    Raises ``ValueError`` on an unknown method, a bad time limit, duplicate
+    names or a bad cost matrix.
+    """
+    started = time.perf_counter()
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r} (choose from {', '.join(METHODS)})")
+    if time_limit is not None and not (time_limit > 0 and math.isfinite(time_limit)):
+        raise ValueError(f"time limit must be a positive number of seconds, got {time_limit!r}")
+    budget = DEFAULT_TIME_LIMIT[method] if time_limit is None else time_limit
+    problem = build_problem(robots, composite_tasks, cost_model)
+    feas = Feasibility(problem)
+    if method == "thesis":
+        plan, lower, upper = allocate_thesis(problem), None, None
+    else:
+        plan, lower, upper = _solve(problem, feas, method, started, budget)
+    return _report(problem, feas, plan, lower, upper, method, time.perf_counter() - started)
+
+
+def _solve(
+    problem: Problem, feas: Feasibility, method: str, started: float, budget: float
+) -> tuple[Plan, float | None, int | None]:
+    """``default`` / ``optimal``: returns ``(plan, cost lower bound, served upper bound)``."""
+    deadline = started + budget
+    candidates = [c for c in range(problem.n_tasks) if feas.fits([c])]
+    if feas.fits(candidates):
+        plan = assign(problem, candidates)
+        assert plan is not None, "the Hall test said this set fits"
+        return plan, plan_cost(problem, plan), len(candidates)
+
+    upper = min(len(candidates), served_upper_bound(problem, feas.type_of_robot, feas.type_allowed))
+    use_ilp = method == "optimal" or int(problem.allowed.sum()) <= ILP_MAX_PAIRS
+    edges = candidate_edges(problem)
+    plan, lp = heuristic(problem, feas, candidates, edges, upper, started + budget * (HEURISTIC_SHARE if use_ilp else 1.0))
+    lower = cost_lower_bound(problem, len(plan), lp)
+    if use_ilp:
+        result = solve_ilp(problem, deadline, known_count=len(plan), count_bound=upper)
+        if result.served_upper_bound is not None:
+            upper = min(upper, result.served_upper_bound)
+        if result.optimal and result.plan is not None:
+            return result.plan, plan_cost(problem, result.plan), upper
+        if better(problem, result.plan, plan):
+            plan = result.plan  # type: ignore[assignment]
+            lower = cost_lower_bound(problem, len(plan), lp)
+        if result.cost_lower_bound is not None and len(plan) >= upper:
+            lower = max(lower, result.cost_lower_bound)  # the ILP's bound is for serving `upper` tasks
+    return plan, min(lower, plan_cost(problem, plan)), upper  # min: never above what we achieved (LP round-off)
+
+
+def _reason(problem: Problem, feas: Feasibility, c: int) -> tuple[Reason, str]:
+    """The most basic reason that composite task ``c`` is unserved (see ``Reason``)."""
+    task = problem.tasks[c]
+    for sub, k in zip(task.tasks, problem.slots(c)):
+        if not problem.capable[:, k].any():
+            return Reason.NO_CAPABLE_ROBOT, (
+                f"no robot implements every action of sub-task {sub.name!r} ({', '.join(sorted(sub.actions))})"
+            )
+    for sub, k in zip(task.tasks, problem.slots(c)):
+        if not problem.allowed[:, k].any():
+            return Reason.NO_CAPABLE_ROBOT_AVAILABLE, (
+                f"every robot able to do sub-task {sub.name!r} is busy"
+            )
+    if not feas.fits([c]):
+        staffed = feas.matched_slots([c])
+        return Reason.TOO_FEW_ROBOTS, (
+            f"its {len(task.tasks)} sub-tasks need {len(task.tasks)} distinct free robots, "
+            f"but at most {staffed} of them can be staffed at once"
+        )
+    return Reason.ROBOTS_ASSIGNED_ELSEWHERE, "it could be served alone, but its possible robots were given to other composite tasks"
+
+
+def _report(
+    problem: Problem,
+    feas: Feasibility,
+    plan: Plan,
+    lower: float | None,
+    upper: int | None,
+    method: str,
+    seconds: float,
+) -> Allocation:
+    assignments = []
+    unassigned = []
+    for c, task in enumerate(problem.tasks):
+        if c in plan:
+            for sub, k, r in zip(task.tasks, problem.slots(c), plan[c]):
+                assignments.append(Assignment(task.id, sub.name, problem.robots[r].name, float(problem.cost[r, k])))
+        else:
+            reason, detail = _reason(problem, feas, c)
+            unassigned.append(Unassigned(task.id, reason, detail))
+    return Allocation(
+        assignments=tuple(assignments),
+        unassigned=tuple(unassigned),
+        served=len(plan),
+        total_cost=plan_cost(problem, plan),
+        lower_bound=lower,
+        served_upper_bound=upper,
+        method=method,
+        seconds=seconds,
+    )
