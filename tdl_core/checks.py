@@ -23,13 +23,22 @@ if TYPE_CHECKING:
 # ---------------------------------------------------------------------------- embedded code
 
 def _code_range(block: CodeBlock, line0: int, col0: int, line1: int | None = None, col1: int | None = None) -> Range:
+    """A range in the .tdl file from (line, column) positions in `block.dedented`, clamped to the
+    lines' text (Python and YAML report errors at the end of input one past the last character)."""
+    lines = block.dedented.split("\n")
+
+    def clamp(line: int, col: int) -> tuple[int, int]:
+        line = max(0, min(line, len(lines) - 1))
+        return line, max(0, min(col, len(lines[line])))
+
+    line0, col0 = clamp(line0, col0)
     sl, sc = block.source_position(line0, col0)
     if line1 is None or col1 is None:
-        el, ec = sl, sc + 1
+        el, ec = block.source_position(line0, min(col0 + 1, len(lines[line0])))
     else:
-        el, ec = block.source_position(line1, col1)
+        el, ec = block.source_position(*clamp(line1, col1))
         if (el, ec) <= (sl, sc):
-            el, ec = sl, sc + 1
+            el, ec = block.source_position(line0, min(col0 + 1, len(lines[line0])))
     return Range(Position(sl, sc), Position(el, ec))
 
 
