@@ -98,6 +98,9 @@ def _line_content_end(text: str, pos: int) -> int:
     return end
 
 
+_STRING_RE = re.compile(r'"(?:\\.|[^"\\\n])*"|\'(?:\\.|[^\'\\\n])*\'')  # the grammar's STRING
+
+
 def _token_failure(text: str, e: UnexpectedToken, post: layout.TdlIndenter) -> _Failure:
     tok: Token = e.token
     expected = set(e.expected or ())
@@ -133,6 +136,10 @@ def _token_failure(text: str, e: UnexpectedToken, post: layout.TdlIndenter) -> _
     if tok.type == "CODE_LINE":
         # The contextual lexer found no TDL token here and lark's fallback lexer matched the rest of
         # the line as code: name the first character or word only.
+        string = _STRING_RE.match(value)
+        if string:
+            return _Failure(start, start + string.end(), f"unexpected string {string.group()}; "
+                                                         f"expected {_expected(expected)}")
         if value[:1] in "\"'":
             return _Failure(start, _line_content_end(text, start), "unterminated string")
         m = re.match(r"[A-Za-z_][A-Za-z0-9_]*|\d+|\S", value)
@@ -409,7 +416,8 @@ class _Builder:
                 name_tok = m.children[1]
                 params = self._params(m.children[2])
                 code = self._code(m.children[3], "python")
-                header = self.rng(m.meta.start_pos, m.children[2].meta.end_pos + 1)
+                colon = self.text.find(":", self.base + m.children[2].meta.end_pos)  # the header's own ':'
+                header = self.index.range(self.base + m.meta.start_pos, colon + 1)
                 actions.append(SimpleAction(str(name_tok), params, code, self.tree_range(m),
                                             self.tok_range(name_tok), header, name))
             elif kind == "custom_node":
@@ -488,10 +496,12 @@ class _Builder:
             elif kind == "positional":
                 fields["positional"].append(str(opt.children[0]))
                 fields["positional_ranges"].append(self.tok_range(opt.children[0]))
-        # The parentheses: from after the name to the closing ')'.
+        # The parentheses: from the '(' after the name to the closing ')'.
         end = r.meta.end_pos
-        colon = self.text.rfind(")", self.base + name_tok.end_pos, self.base + end)
-        args_range = self.index.range(self.base + name_tok.end_pos, colon + 1 if colon != -1 else self.base + end)
+        close = self.text.rfind(")", self.base + name_tok.end_pos, self.base + end)
+        open_ = self.text.find("(", self.base + name_tok.end_pos, self.base + end)
+        args_range = self.index.range(open_ if open_ != -1 else self.base + name_tok.end_pos,
+                                      close + 1 if close != -1 else self.base + end)
         for key in ("after", "after_ranges", "args", "arg_ranges", "positional", "positional_ranges"):
             fields[key] = tuple(fields[key])
         return ActionRef(str(name_tok), self.tree_range(r), self.tok_range(name_tok), args_range=args_range,
@@ -517,7 +527,10 @@ def dedent(raw: str) -> tuple[str, tuple[int, ...]]:
     content = [ln for ln in lines if ln.strip()]
     if not content:
         return "", tuple(0 for _ in lines)
-    prefixes = [leading_whitespace(ln) for ln in content]
+    # Comment-only lines do not count: their indentation means nothing to Python or YAML, and the
+    # layout lets them sit anywhere (a comment at column 0 inside a block must not shift the code).
+    code = [ln for ln in content if not ln.lstrip(" \t\f").startswith("#")] or content
+    prefixes = [leading_whitespace(ln) for ln in code]
     common = prefixes[0]
     for p in prefixes[1:]:
         while not p.startswith(common):
@@ -529,11 +542,12 @@ def dedent(raw: str) -> tuple[str, tuple[int, ...]]:
             out.append("")
             stripped.append(0)
         elif indent_width(common) == min_width:
-            out.append(ln[len(common):].rstrip())
-            stripped.append(len(common))
+            cut = len(common) if ln.startswith(common) else len(leading_whitespace(ln))  # a comment line
+            out.append(ln[cut:].rstrip())
+            stripped.append(cut)
         else:
             cut, width = 0, 0
-            while cut < len(ln) and ln[cut] in " \t" and width < min_width:
+            while cut < len(ln) and ln[cut] in " \t\f" and width < min_width:
                 width = indent_width(ln[: cut + 1])
                 cut += 1
             out.append(ln[cut:].rstrip())
