@@ -9,13 +9,15 @@ A pure library (no ROS, no I/O).  Typical use::
     for u in result.unassigned: ...                        # composite_task, reason, detail
 
 ``parse_instance`` reads the JSON instance format of docs/allocation.md;
-``Allocation.to_json()`` gives the documented output.
+``Allocation.to_json()`` gives the documented output; ``check_allocation``
+verifies any allocation against the rules.
 """
 
-from .allocate import DEFAULT_TIME_LIMIT, ILP_MAX_PAIRS, METHODS, allocate
+from .allocator import DEFAULT_TIME_LIMIT, ILP_MAX_PAIRS, METHODS, allocate
 from .costs import CostModel, geodesic_cost
 from .instance import Instance, InstanceError, instance_to_json, parse_instance
 from .model import Allocation, Assignment, CompositeTask, Reason, Robot, SubTask, Unassigned
+from .validate import check_allocation
 
 __all__ = [
     "DEFAULT_TIME_LIMIT",
@@ -32,6 +34,7 @@ __all__ = [
     "SubTask",
     "Unassigned",
     "allocate",
+    "check_allocation",
     "geodesic_cost",
     "instance_to_json",
     "parse_instance",

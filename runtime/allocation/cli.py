@@ -15,7 +15,7 @@ import math
 import sys
 from collections.abc import Sequence
 
-from .allocate import DEFAULT_TIME_LIMIT, METHODS, allocate
+from .allocator import DEFAULT_TIME_LIMIT, METHODS, allocate
 from .instance import InstanceError, parse_instance
 
 EXIT_OK = 0

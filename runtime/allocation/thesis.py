@@ -56,7 +56,7 @@ def _evaluate(problem: Problem, tasks: np.ndarray, free: np.ndarray) -> tuple[np
     return doable, total, picks
 
 
-def allocate_thesis(problem: Problem) -> dict[int, list[int]]:
+def allocate_thesis(problem: Problem) -> dict[int, tuple[int, ...]]:
     """Run Algorithm 1; returns ``{composite task index: [robot index per sub-task]}``."""
     free = problem.available.copy()
     unsold = np.ones(problem.n_tasks, dtype=bool)
@@ -66,7 +66,9 @@ def allocate_thesis(problem: Problem) -> dict[int, list[int]]:
     total = np.full(problem.n_tasks, np.inf)
     width = int(problem.task_size.max()) if problem.n_tasks else 0
     picks = np.full((problem.n_tasks, width), -1, dtype=np.intp)
-    sold: dict[int, list[int]] = {}
+    sold: dict[int, tuple[int, ...]] = {}
+    if not problem.n_robots:
+        return sold
     while True:
         stale = np.flatnonzero(unsold & ~known)
         if len(stale):
@@ -79,7 +81,7 @@ def allocate_thesis(problem: Problem) -> dict[int, list[int]]:
             return sold
         best = int(np.argmax(bids))  # first composite task among equal totals
         robots = [int(r) for r in picks[best, : problem.task_size[best]]]
-        sold[best] = robots
+        sold[best] = tuple(robots)
         unsold[best] = False
         free[robots] = False
         # Forget every evaluation that relied on a robot just sold.
