@@ -45,15 +45,17 @@ class TdlServer(LanguageServer):
     def publish(self) -> None:
         self._pending = None
         try:
+            dirty, self._dirty_versions = self._dirty_versions, {}
             if self.pull:
                 if self._refresh_supported():
                     self.workspace_diagnostic_refresh(None)
                 return
-            for uri, diags in self.state.changed_diagnostics().items():
-                version = self._dirty_versions.get(uri)
+            # The documents just edited are always published (with their version), even when their
+            # diagnostics did not change: the client learns they are current for that version, and
+            # the columns of an unchanged diagnostic may still have moved in UTF-16 units.
+            for uri, diags in self.state.changed_diagnostics(force=dirty.keys()).items():
                 self.text_document_publish_diagnostics(
-                    lsp.PublishDiagnosticsParams(uri=uri, diagnostics=diags, version=version))
-            self._dirty_versions.clear()
+                    lsp.PublishDiagnosticsParams(uri=uri, diagnostics=diags, version=dirty.get(uri)))
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
 
@@ -308,7 +310,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--log-level", default="INFO")
     args = parser.parse_args(argv)
     target = {"filename": args.log_file} if args.log_file else {"stream": sys.stderr}
-    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s", **target)
+    level = args.log_level.upper()
+    logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s", **target)
+    if level != "DEBUG":
+        # pygls logs every message it sends at INFO: noise on stderr, and costly on every keystroke.
+        logging.getLogger("pygls").setLevel(logging.WARNING)
     if args.tcp:
         server.start_tcp(args.host, args.port)
     elif args.ws:

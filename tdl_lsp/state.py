@@ -128,8 +128,8 @@ class ServerState:
     def index_folder(self, folder: str) -> int:
         count = 0
         for root, dirs, files in os.walk(folder):
-            dirs[:] = [d for d in dirs if not d.startswith(".") and d not in ("node_modules", "build", "install", "log")]
-            for name in files:
+            dirs[:] = sorted(d for d in dirs if not d.startswith(".") and d not in ("node_modules", "build", "install", "log"))
+            for name in sorted(files):  # a stable order: definitions and symbols come out the same every run
                 if name.endswith(".tdl"):
                     uri = path_to_uri(os.path.join(root, name))
                     if uri not in self.open and self.load_from_disk(uri):
@@ -152,13 +152,14 @@ class ServerState:
         lines = self.lines(uri)
         return [self.lsp_diagnostic(d, lines) for d in self.ws.diagnostics(uri).get(uri, [])]
 
-    def changed_diagnostics(self) -> dict[str, list[lsp.Diagnostic]]:
-        """Diagnostics of every file whose set differs from what was last published."""
+    def changed_diagnostics(self, force=()) -> dict[str, list[lsp.Diagnostic]]:
+        """Diagnostics of every file whose set differs from what was last published, and of the
+        files in `force` in any case."""
         out = {}
         all_diags = self.ws.diagnostics()
         for uri, diags in all_diags.items():
             key = [(d.code, d.message, d.range, d.severity) for d in diags]
-            if self.published.get(uri) != key:
+            if self.published.get(uri) != key or uri in force:
                 self.published[uri] = key
                 lines = self.lines(uri)
                 out[uri] = [self.lsp_diagnostic(d, lines) for d in diags]
