@@ -10,6 +10,7 @@ import { TDL_COMMANDS, TdlTaskDefinition, isTdlCommand, taskSpec } from './tasks
 const TASK_TYPE = 'tdl';
 let client: LanguageClient | undefined;
 let outputChannel: vscode.OutputChannel | undefined;
+let tdlFileWatcher: vscode.FileSystemWatcher | undefined;
 
 function firstWorkspaceFolder(): string | undefined {
   return vscode.workspace.workspaceFolders?.[0]?.uri.fsPath;
@@ -22,10 +23,12 @@ async function startClient(context: vscode.ExtensionContext): Promise<void> {
   const workspaceFolder = firstWorkspaceFolder();
   const command = resolveServerCommand(configured, { workspaceFolder });
   if (command === undefined) {
-    const choice = await vscode.window.showErrorMessage(missingServerMessage(configured), 'Open Settings');
-    if (choice === 'Open Settings') {
-      await vscode.commands.executeCommand('workbench.action.openSettings', 'tdl.server.path');
-    }
+    // Not awaited: activation must not wait for the user to dismiss the notification.
+    void vscode.window.showErrorMessage(missingServerMessage(configured), 'Open Settings').then((choice) => {
+      if (choice === 'Open Settings') {
+        void vscode.commands.executeCommand('workbench.action.openSettings', 'tdl.server.path');
+      }
+    });
     return;
   }
 
@@ -36,14 +39,21 @@ async function startClient(context: vscode.ExtensionContext): Promise<void> {
     args,
     options: { cwd: workspaceFolder, env: process.env },
   };
-  outputChannel ??= vscode.window.createOutputChannel('TDL Language Server');
+  if (outputChannel === undefined) {
+    outputChannel = vscode.window.createOutputChannel('TDL Language Server');
+    context.subscriptions.push(outputChannel);
+  }
+  if (tdlFileWatcher === undefined) {
+    tdlFileWatcher = vscode.workspace.createFileSystemWatcher('**/*.tdl');
+    context.subscriptions.push(tdlFileWatcher);
+  }
   const clientOptions: LanguageClientOptions = {
     documentSelector: [
       { scheme: 'file', language: 'tdl' },
       { scheme: 'untitled', language: 'tdl' },
     ],
     synchronize: {
-      fileEvents: vscode.workspace.createFileSystemWatcher('**/*.tdl'),
+      fileEvents: tdlFileWatcher,
     },
     outputChannel,
   };
