@@ -81,7 +81,7 @@ def _solve(
 ) -> tuple[Plan, float | None, int | None]:
     """``default`` / ``optimal``: returns ``(plan, cost lower bound, served upper bound)``."""
     deadline = started + budget
-    candidates = [c for c in range(problem.n_tasks) if feas.fits([c])]
+    candidates = feas.servable_alone()
     if feas.fits(candidates):
         plan = assign(problem, candidates)
         assert plan is not None, "the Hall test said this set fits"

@@ -28,12 +28,18 @@ def assign(problem: Problem, tasks: Iterable[int]) -> Plan | None:
     tasks = sorted(set(tasks))
     if not tasks:
         return {}
-    slots = np.concatenate([problem.slot_range[c] for c in tasks])
-    robots = np.flatnonzero(problem.allowed[:, slots].any(axis=1))
+    if len(tasks) == problem.n_tasks:  # everything: skip copying the whole matrix
+        slots = np.arange(problem.n_slots)
+        robots = np.flatnonzero(problem.allowed.any(axis=1))
+        matrix = problem.cost[robots].T if len(robots) < problem.n_robots else problem.cost.T
+    else:
+        slots = np.concatenate([problem.slot_range[c] for c in tasks])
+        robots = np.flatnonzero(problem.allowed[:, slots].any(axis=1))
+        matrix = problem.cost[np.ix_(robots, slots)].T
     if len(robots) < len(slots):
         return None
     try:
-        rows, cols = linear_sum_assignment(problem.cost[np.ix_(robots, slots)].T)  # rows: slots
+        rows, cols = linear_sum_assignment(matrix)  # rows: slots, cols: robots
     except ValueError:  # scipy: "cost matrix is infeasible" (some slot cannot be staffed)
         return None
     robot_of_slot = np.empty(problem.n_slots, dtype=np.intp)
@@ -43,7 +49,11 @@ def assign(problem: Problem, tasks: Iterable[int]) -> Plan | None:
 
 def plan_cost(problem: Problem, plan: Plan) -> float:
     """Total cost of a plan."""
-    return float(sum(problem.cost[r, k] for c, robots in plan.items() for k, r in zip(problem.slots(c), robots)))
+    if not plan:
+        return 0.0
+    slots = np.concatenate([problem.slot_range[c] for c in plan])
+    robots = np.fromiter((r for team in plan.values() for r in team), dtype=np.intp, count=len(slots))
+    return float(problem.cost[robots, slots].sum())
 
 
 def better(problem: Problem, a: Plan | None, b: Plan | None) -> bool:

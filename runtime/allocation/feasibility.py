@@ -68,6 +68,12 @@ class Feasibility:
             problem.n_tasks and problem.n_slots
         ) else np.zeros((problem.n_tasks, len(subsets)), dtype=np.int64)
 
+    def servable_alone(self) -> list[int]:
+        """The composite tasks that could be served if they were the only one."""
+        if self.uses_hall:
+            return np.flatnonzero((self.task_demand <= self.capacity[None, :]).all(axis=1)).tolist()
+        return [c for c in range(self.problem.n_tasks) if self.fits([c])]
+
     def demand_of(self, tasks: Iterable[int]) -> np.ndarray:
         """Hall counts of a set of tasks (only with ``uses_hall``)."""
         tasks = list(tasks)

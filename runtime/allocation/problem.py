@@ -114,21 +114,19 @@ def build_problem(
     slot_task = np.repeat(np.arange(len(tasks), dtype=np.intp), sizes)
 
     raw = np.asarray((cost_model or geodesic_cost)(robots, tasks), dtype=float)
-    if raw.shape == (len(robots), len(tasks)):
-        per_slot = raw[:, slot_task]
-    elif raw.shape == (len(robots), n_slots):
-        per_slot = raw
-    else:
+    if raw.shape not in ((len(robots), len(tasks)), (len(robots), n_slots)):
         raise ValueError(
             f"cost model returned shape {raw.shape}; expected (robots, composite tasks) = "
             f"{(len(robots), len(tasks))} or (robots, sub-tasks) = {(len(robots), n_slots)}"
         )
-    if np.isnan(per_slot).any():
+    if np.isnan(raw).any():
         raise ValueError("cost model returned NaN")
-    if (per_slot < 0).any():
+    if (raw < 0).any():
         raise ValueError("cost model returned a negative cost; costs must be >= 0 (+inf = impossible)")
+    per_slot = raw[:, slot_task] if raw.shape[1] != n_slots else raw
 
-    capable = capability_mask(robots, tasks) & np.isfinite(per_slot)
+    capable = capability_mask(robots, tasks)
+    capable &= np.isfinite(per_slot)
     available = np.array([r.available for r in robots], dtype=bool)
     cost = np.where(capable & available[:, None], per_slot, np.inf)
     return Problem(robots, tasks, cost, capable, available, slot_task, task_start)
