@@ -223,6 +223,13 @@ def build(paths: list[str], out: str | os.PathLike, *, clean: bool = False,
         result.seconds = time.perf_counter() - t0
         return result
     previous = previous_files(out_path)
+    if not clean:
+        # Files of an earlier build this one no longer makes stay listed, so that a later --clean
+        # still knows they are ours.
+        stale = sorted(f for f in set(previous) - set(gen.files) if (out_path / f).is_file())
+        if stale:
+            gen.manifest["stale"] = stale
+            gen.files[MANIFEST] = _json(gen.manifest)
     result.stats = write_tree(out_path, gen.files, previous, clean)
     result.packages = [{"robot": r["name"], "package": r["package"], "path": r["path"]}
                        for r in gen.manifest["robots"]]

@@ -30,10 +30,10 @@ def previous_files(out: Path) -> list[str]:
         data = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return []
-    files = data.get("files") if isinstance(data, dict) else None
-    if not isinstance(files, list):
+    if not isinstance(data, dict):
         return []
-    return [f for f in files if isinstance(f, str) and _safe(f)]
+    files = [f for key in ("files", "stale") if isinstance(data.get(key), list) for f in data[key]]
+    return [f for f in files if isinstance(f, str) and _safe(f) and f != MANIFEST]
 
 
 def _safe(rel: str) -> bool:

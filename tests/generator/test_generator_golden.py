@@ -1,0 +1,55 @@
+"""Golden output: the whole tree `tdl build` writes for a small project, compared file by file.
+
+Regenerate after an intended change with `TDL_UPDATE_GOLDEN=1 pytest tests/generator`, then review
+the diff (git diff tests/generator/golden) as you would review code.
+"""
+
+from __future__ import annotations
+
+import difflib
+import os
+import shutil
+from pathlib import Path
+
+from generator import build
+from generator_helpers import FIXTURES, GOLDEN
+
+PROJECT = FIXTURES / "mini"
+EXPECTED = GOLDEN / "mini"
+PLACEHOLDER = "@PROJECT_ROOT@"
+UPDATE = os.environ.get("TDL_UPDATE_GOLDEN", "") not in ("", "0")
+
+
+def tree(folder: Path) -> dict[str, str]:
+    return {p.relative_to(folder).as_posix(): p.read_text(encoding="utf-8")
+            for p in sorted(folder.rglob("*")) if p.is_file() and "__pycache__" not in p.parts}
+
+
+def normalised(folder: Path) -> dict[str, str]:
+    root = PROJECT.resolve().as_posix()
+    return {rel: text.replace(root, PLACEHOLDER) for rel, text in tree(folder).items()}
+
+
+def test_golden_tree(tmp_path):
+    result = build([str(PROJECT)], tmp_path / "out")
+    assert result.ok
+    actual = normalised(tmp_path / "out")
+    if UPDATE:
+        shutil.rmtree(EXPECTED, ignore_errors=True)
+        for rel, text in actual.items():
+            (EXPECTED / rel).parent.mkdir(parents=True, exist_ok=True)
+            (EXPECTED / rel).write_text(text, encoding="utf-8")
+    expected = tree(EXPECTED)
+    assert sorted(actual) == sorted(expected), "the set of generated files changed"
+    diffs = []
+    for rel in sorted(expected):
+        if actual[rel] != expected[rel]:
+            diffs.append("".join(difflib.unified_diff(expected[rel].splitlines(True), actual[rel].splitlines(True),
+                                                      f"golden/{rel}", f"built/{rel}")))
+    assert not diffs, "generated files differ from the golden tree (TDL_UPDATE_GOLDEN=1 regenerates):\n" + \
+        "\n".join(diffs[:5])
+
+
+def test_golden_tree_is_not_a_colcon_workspace():
+    # `colcon build` run at the top of the repository must not pick the golden packages up.
+    assert (GOLDEN / "COLCON_IGNORE").exists()
