@@ -28,7 +28,7 @@ COMPAT = REPO.parent / "shared" / "compat" / "original-tdl"
 NPM = shutil.which("npm")
 NODE = shutil.which("node")
 
-pytestmark = pytest.mark.skipif(
+needs_npm = pytest.mark.skipif(
     NPM is None or NODE is None,
     reason="npm/node not found on PATH: the VS Code extension tests need Node.js >= 20 and npm "
            "(e.g. apt-get install nodejs npm)",
@@ -104,11 +104,13 @@ def vsix(installed: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@needs_npm
 def test_typescript_compiles(compiled: Path) -> None:
     for name in ("extension.js", "server.js", "tasks.js"):
         assert (compiled / "out" / name).is_file(), f"tsc did not emit out/{name}"
 
 
+@needs_npm
 def test_unit_tests_pass(compiled: Path) -> None:
     proc = run([NPM, "run", "test:unit"], timeout=180)
     tests = re.search(r"^# tests (\d+)$", proc.stdout, re.M)
@@ -117,6 +119,7 @@ def test_unit_tests_pass(compiled: Path) -> None:
     assert failed and int(failed.group(1)) == 0, proc.stdout[-3000:]
 
 
+@needs_npm
 def test_grammar_tests_pass(installed: Path) -> None:
     samples = sorted(p.relative_to(EXT).as_posix() for p in (EXT / "test" / "grammar").glob("*.tdl"))
     assert len(samples) >= 3, samples
@@ -153,6 +156,7 @@ def scopes_at(tokens: list[tuple[int, int, list[str]]], col: int) -> list[str]:
     return []
 
 
+@needs_npm
 @pytest.mark.skipif(not COMPAT.is_dir(), reason=f"{COMPAT} not found (the thesis files live in ../shared)")
 def test_grammar_on_the_original_tdl_files(installed: Path, tmp_path: Path) -> None:
     """Every line of every original file gets a TDL scope, and exactly the lines indented under a code
@@ -227,6 +231,7 @@ def test_problem_matcher_reads_tdl_check_output(tmp_path: Path) -> None:
 
 # --- The packaged extension -----------------------------------------------------------------------
 
+@needs_npm
 def test_vsix_contents(vsix: Path) -> None:
     with zipfile.ZipFile(vsix) as z:
         names = set(z.namelist())
@@ -250,6 +255,7 @@ def test_vsix_contents(vsix: Path) -> None:
     assert "tdl.server.path" in bundle
 
 
+@needs_npm
 def test_vsix_extension_activates(vsix: Path, tmp_path: Path) -> None:
     """The unpacked vsix, with no node_modules anywhere above it, loads and registers its tasks."""
     with zipfile.ZipFile(vsix) as z:
