@@ -13,7 +13,7 @@ from lsprotocol import types as lsp
 
 from tdl_core import ActionRef, CompositeTask, Document, Robot, SimpleAction, Task
 from tdl_core.layout import split_lines
-from tdl_core.text import Position, Range, leading_whitespace
+from tdl_core.text import LineIndex, Position, Range, indent_width, leading_whitespace
 
 from .state import Lines, ServerState
 
@@ -67,6 +67,14 @@ def hit_at(doc: Document, pos: Position) -> Hit | None:
 def _inner(rng: Range) -> Range:
     """The range of a string token without its quotes."""
     return Range(Position(rng.start.line, rng.start.column + 1), Position(rng.end.line, max(rng.end.column - 1, rng.start.column + 1)))
+
+
+def _markup(markdown: bool, text: str) -> lsp.MarkupContent:
+    """Markdown if the client renders it, else the same text without the markup."""
+    if markdown:
+        return lsp.MarkupContent(kind=lsp.MarkupKind.Markdown, value=text)
+    plain = re.sub(r"```\w*\n|\n```", "", text).replace("`", "")
+    return lsp.MarkupContent(kind=lsp.MarkupKind.PlainText, value=plain)
 
 
 def _loc(state: ServerState, uri: str, rng: Range) -> lsp.Location:
@@ -158,7 +166,7 @@ def hover(state: ServerState, uri: str, pos: Position) -> lsp.Hover | None:
                      + f"; waited for by {len(_after_uses(hit.composite, hit.value))} action(s)")
     if not parts:
         return None
-    return lsp.Hover(contents=lsp.MarkupContent(kind=lsp.MarkupKind.Markdown, value="\n\n".join(parts)),
+    return lsp.Hover(contents=_markup(state.markdown_hover, "\n\n".join(parts)),
                      range=state.lines(uri).range_to_lsp(hit.range))
 
 
@@ -265,26 +273,44 @@ def workspace_symbols(state: ServerState, query: str) -> list[lsp.WorkspaceSymbo
     return out[:1000]
 
 
+def _header_above(lines: Lines, line: int) -> int:
+    """The header line of a block whose first content line is `line`: the nearest line above that is
+    neither blank nor a comment (blank and comment lines may sit between a header and its block)."""
+    n = line - 1
+    while n > 0:
+        t = lines.index.line_text(n).strip()
+        if t and not t.startswith("#"):
+            break
+        n -= 1
+    return max(n, 0)
+
+
 def folding_ranges(state: ServerState, uri: str) -> list[lsp.FoldingRange]:
     doc = state.ws.document(uri)
     if not doc:
         return []
+    lines = state.lines(uri)
     out = []
 
     def fold(rng: Range) -> None:
         if rng.end.line > rng.start.line:
             out.append(lsp.FoldingRange(start_line=rng.start.line, end_line=rng.end.line))
 
+    def fold_block(first_line: int, end: Position) -> None:
+        fold(Range(Position(_header_above(lines, first_line), 0), end))
+
     for r in doc.robots:
         fold(r.range)
+        if r.published_data:
+            fold_block(r.published_data[0].range.start.line, r.published_data[-1].range.end)
+        if r.setup:
+            fold_block(r.setup.range.start.line, r.setup.range.end)
         for a in r.simple_actions:
             fold(a.range)
         for n in r.ros_nodes:
             fold(n.range)
             if n.parameters:
-                fold(Range(Position(n.parameters.range.start.line - 1, 0), n.parameters.range.end))
-        if r.setup:
-            fold(Range(Position(r.setup.range.start.line - 1, 0), r.setup.range.end))
+                fold_block(n.parameters.range.start.line, n.parameters.range.end)
     for ct in doc.composite_tasks:
         fold(ct.range)
         for t in ct.tasks:
@@ -298,6 +324,13 @@ TOKEN_TYPES = ["keyword", "class", "function", "parameter", "string", "number", 
                "property", "namespace"]
 TOKEN_MODIFIERS = ["declaration", "defaultLibrary"]
 _KEYWORD_RE = re.compile(r"\b(robot|compositeTask|task|simpleAction|rosNode|setup|PublishedData|Parameters|id|sync|after|args)\b")
+_STRING_RE = re.compile(r'"(?:\\.|[^"\\\n])*"|\'(?:\\.|[^\'\\\n])*\'')
+
+
+def _structure_only(text: str) -> str:
+    """A TDL line with its string literals blanked out (same length) and its comment cut off: where
+    keywords may be. A '#' inside a string does not start a comment."""
+    return _STRING_RE.sub(lambda m: " " * len(m.group()), text).split("#", 1)[0]
 
 
 def semantic_tokens(state: ServerState, uri: str) -> lsp.SemanticTokens:
@@ -347,7 +380,7 @@ def semantic_tokens(state: ServerState, uri: str) -> lsp.SemanticTokens:
         if ln.number in code_lines or ln.blank:
             continue
         text = doc.text[ln.start:ln.end]
-        for m in _KEYWORD_RE.finditer(text.split("#", 1)[0] if '"' not in text else text):
+        for m in _KEYWORD_RE.finditer(_structure_only(text)):
             add(Range(Position(ln.number, m.start()), Position(ln.number, m.end())), "keyword")
     toks.sort()
     data: list[int] = []
@@ -396,18 +429,31 @@ class Context:
     prefix: str
 
 
-def context_at(text: str, pos: Position) -> Context:
-    lines = text.split("\n")
-    line = lines[pos.line] if pos.line < len(lines) else ""
+_CODE_HEADER_RE = re.compile(r"(setup|Parameters)\s*:|simpleAction\b|rosNode\s+\w+\s*\(\s*\)")
+_AFTER_RE = re.compile(r'after\(\s*(?:"[^"]*"\s*,\s*)*"([^"]*)$')
+_LINE_START_RE = re.compile(r"\s*(?:[A-Za-z_][A-Za-z0-9_]*)?")
+
+
+def _keyword(header: str) -> str:
+    m = re.match(r"[A-Za-z_][A-Za-z0-9_]*", header)
+    return m.group(0) if m else ""
+
+
+def context_at(index: LineIndex, pos: Position) -> Context:
+    """What may be typed at `pos`, from the line before the cursor and the enclosing header lines
+    (found by indentation, so that it works on text that does not parse while it is being typed)."""
+    line = index.line_text(pos.line)
     before = line[: pos.column]
-    indent = len(leading_whitespace(line)) if line.strip() else len(leading_whitespace(before))
-    from tdl_core.text import indent_width
-    width = indent_width(leading_whitespace(before)) if not line.strip() or before.strip() == "" else indent_width(leading_whitespace(line))
-    del indent
+    if not line.strip() or before.strip() == "":
+        width = indent_width(leading_whitespace(before))
+    else:
+        width = indent_width(leading_whitespace(line))
     headers: list[tuple[str, int]] = []
     limit = width
-    for n in range(pos.line - 1, -1, -1):
-        t = lines[n]
+    for n in range(min(pos.line, index.line_count) - 1, -1, -1):
+        if limit == 0:
+            break
+        t = index.line_text(n)
         s = t.strip()
         if not s or s.startswith("#"):
             continue
@@ -415,28 +461,31 @@ def context_at(text: str, pos: Position) -> Context:
         if w < limit:
             headers.append((s, n))
             limit = w
-            if w == 0:
-                break
     headers.reverse()
     m = re.search(r"[A-Za-z_][A-Za-z0-9_]*$", before)
     prefix = m.group(0) if m else ""
-    inner = headers[-1][0] if headers else ""
-    kw = inner.split("(")[0].split(":")[0].split()[0] if inner else ""
-    code_header = kw in ("setup", "simpleAction", "Parameters") or re.match(r"rosNode\s+\w+\s*\(\s*\)", inner)
-    if any(h[0].split()[0] in ("setup", "simpleAction", "Parameters") or re.match(r"rosNode\s+\w+\s*\(\s*\)", h[0])
-           for h in headers if h[0].split()):
+    if any(_CODE_HEADER_RE.match(h) for h, _ in headers):
         return Context("code", headers, prefix)
-    if re.search(r'after\(\s*"[^"]*$', before):
-        return Context("after", headers, re.search(r'"([^"]*)$', before).group(1))
+    inner = headers[-1][0] if headers else ""
+    kw = _keyword(inner)
+    after = _AFTER_RE.search(before) if kw == "task" else None
+    if after:
+        return Context("after", headers, after.group(1))
+    masked = _STRING_RE.sub(lambda mm: " " * len(mm.group()), before)
+    if masked.count('"') % 2 or masked.count("'") % 2 or "#" in masked:
+        return Context("none", headers, prefix)  # inside a string or a comment
+    at_start = _LINE_START_RE.fullmatch(before) is not None  # where a name or keyword begins
     if kw == "task":
-        if before.count("(") > before.count(")"):
+        if masked.count("(") > masked.count(")"):
             return Context("ref_args", headers, prefix)
-        return Context("task", headers, prefix)
+        return Context("task" if at_start else "none", headers, prefix)
+    if not at_start:
+        return Context("none", headers, prefix)
     if kw == "compositeTask":
         return Context("composite", headers, prefix)
     if kw == "robot":
         return Context("robot", headers, prefix)
-    if kw == "rosNode" and not code_header:
+    if kw == "rosNode":
         return Context("node", headers, prefix)
     if not headers:
         return Context("top", headers, prefix)
@@ -460,8 +509,7 @@ def _action_items(state: ServerState) -> list[lsp.CompletionItem]:
             snippet = f"{name}():"
         items.append(lsp.CompletionItem(
             label=name, kind=lsp.CompletionItemKind.Function, detail=" | ".join(sigs),
-            documentation=lsp.MarkupContent(kind=lsp.MarkupKind.Markdown,
-                                            value="Implemented by: " + ", ".join(f"`{r}`" for r in robots)),
+            documentation=_markup(state.markdown_completion, "Implemented by: " + ", ".join(f"`{r}`" for r in robots)),
             insert_text=snippet, insert_text_format=lsp.InsertTextFormat.Snippet,
             label_details=lsp.CompletionItemLabelDetails(detail=f"({', '.join(params)})",
                                                           description=", ".join(robots))))
@@ -475,7 +523,7 @@ def _snippets(entries) -> list[lsp.CompletionItem]:
 
 
 def completion(state: ServerState, uri: str, pos: Position) -> lsp.CompletionList:
-    ctx = context_at(state.text(uri), pos)
+    ctx = context_at(state.lines(uri).index, pos)
     items: list[lsp.CompletionItem] = []
     if ctx.kind == "task":
         items = _action_items(state)
@@ -498,16 +546,25 @@ def completion(state: ServerState, uri: str, pos: Position) -> lsp.CompletionLis
         items = _snippets([("Parameters:", "Parameters:\n\t${1:name}: ${2:value}", "ROS parameters (YAML)")])
     elif ctx.kind == "top":
         items = _snippets(TOP_SNIPPETS)
+    if not state.snippets:  # the client would insert "${1:name}" literally: give it plain text
+        for item in items:
+            if item.insert_text_format == lsp.InsertTextFormat.Snippet:
+                item.insert_text = _plain_snippet(item.insert_text or item.label)
+                item.insert_text_format = lsp.InsertTextFormat.PlainText
     return lsp.CompletionList(is_incomplete=False, items=items)
+
+
+def _plain_snippet(body: str) -> str:
+    """A snippet's text with its placeholders filled in by their defaults and its tab stops removed."""
+    body = re.sub(r"\$\{\d+:([^}]*)\}", r"\1", body)
+    return re.sub(r"\$\{\d+\}|\$\d+", "", body)
 
 
 # ----------------------------------------------------------------------------- signature help
 
 
 def signature_help(state: ServerState, uri: str, pos: Position) -> lsp.SignatureHelp | None:
-    text = state.text(uri)
-    line = text.split("\n")[pos.line] if pos.line < text.count("\n") + 1 else ""
-    before = line[: pos.column]
+    before = state.lines(uri).index.line_text(pos.line)[: pos.column]
     m = re.match(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s*\((.*)$", before)
     if not m:
         return None
@@ -568,6 +625,8 @@ def _stub_edit(state: ServerState, robot: Robot, name: str, params: list[str]) -
         member_indent = robot_indent + "    "
         body_indent = member_indent + "    "
     end_line = robot.range.end.line
-    stub = f"\n{member_indent}simpleAction {name}({', '.join(params)}):\n{body_indent}pass\n"
+    # After the robot's last line, separated by a blank line like the thesis's members; the newline
+    # that ended that line now ends the stub (no stray blank lines left behind).
+    stub = f"\n\n{member_indent}simpleAction {name}({', '.join(params)}):\n{body_indent}pass"
     at = state.lines(robot.file).to_lsp(Position(end_line, len(lines[end_line]) if end_line < len(lines) else 0))
     return lsp.WorkspaceEdit(changes={robot.file: [lsp.TextEdit(range=lsp.Range(start=at, end=at), new_text=stub)]})

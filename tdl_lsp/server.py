@@ -32,6 +32,8 @@ class TdlServer(LanguageServer):
         self.pull = False  # the client asks for diagnostics itself (textDocument/diagnostic)
         self._pending: asyncio.TimerHandle | None = None
         self._dirty_versions: dict[str, int | None] = {}
+        self.shutdown_received = False
+        self.exit_code = 0  # 1 after an `exit` that no `shutdown` preceded; 0 too when stdin just closes
 
     # ----- diagnostics
     def schedule(self, uri: str | None = None, version: int | None = None, delay: float = DEBOUNCE_S) -> None:
@@ -93,10 +95,27 @@ def _pos(ls: TdlServer, uri: str, position: lsp.Position):
 def initialize(ls: TdlServer, params: lsp.InitializeParams) -> None:
     caps = params.capabilities.text_document
     ls.pull = bool(caps and caps.diagnostic is not None)
+    markdown = lsp.MarkupKind.Markdown
+    hover_formats = caps.hover.content_format if caps and caps.hover else None
+    ls.state.markdown_hover = markdown in (hover_formats or ())
+    item = caps.completion.completion_item if caps and caps.completion else None
+    ls.state.markdown_completion = markdown in ((item.documentation_format if item else None) or ())
+    ls.state.snippets = bool(item and item.snippet_support)
     roots = [f.uri for f in params.workspace_folders or []]
     if not roots and params.root_uri:
         roots = [params.root_uri]
     ls.state.roots = roots
+
+
+@server.feature(lsp.SHUTDOWN)
+def shutdown(ls: TdlServer, params: None) -> None:
+    ls.shutdown_received = True
+
+
+@server.feature(lsp.EXIT)
+def exit_(ls: TdlServer, params: None) -> None:
+    # pygls computes this code too, but its SystemExit is swallowed by start_io: main() returns it.
+    ls.exit_code = 0 if ls.shutdown_received else 1
 
 
 def _encoding(ls: TdlServer) -> str:
@@ -321,7 +340,7 @@ def main(argv: list[str] | None = None) -> int:
         server.start_ws(args.host, args.port)
     else:
         server.start_io()
-    return 0
+    return server.exit_code
 
 
 if __name__ == "__main__":

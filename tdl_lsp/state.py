@@ -89,6 +89,9 @@ class ServerState:
         self._lines: dict[str, tuple[int, Lines]] = {}
         self.published: dict[str, list] = {}
         self.encoding = "utf-16"
+        self.markdown_hover = True  # what the client renders (set from its capabilities)
+        self.markdown_completion = True
+        self.snippets = True
 
     # ----- documents
     def text(self, uri: str) -> str:

@@ -43,7 +43,8 @@ def make_capabilities(*, pull: bool = False, encodings: list[str] | None = None,
     td = lsp.TextDocumentClientCapabilities(
         synchronization=lsp.TextDocumentSyncClientCapabilities(did_save=True),
         completion=lsp.CompletionClientCapabilities(
-            completion_item=lsp.ClientCompletionItemOptions(snippet_support=True)),
+            completion_item=lsp.ClientCompletionItemOptions(
+                snippet_support=True, documentation_format=[lsp.MarkupKind.Markdown, lsp.MarkupKind.PlainText])),
         hover=lsp.HoverClientCapabilities(content_format=[lsp.MarkupKind.Markdown, lsp.MarkupKind.PlainText]),
         signature_help=lsp.SignatureHelpClientCapabilities(),
         definition=lsp.DefinitionClientCapabilities(link_support=False),
