@@ -2,8 +2,8 @@
 inspect and run the packaged .vsix.
 
 Needs Node.js and npm (skipped, saying so, without them) and the npm registry for the first `npm ci`
-(run only when node_modules is missing or older than package-lock.json). About a minute on a cold
-npm cache, a quarter of that afterwards.
+(run only when node_modules is missing or older than package-lock.json). Measured on the 2-core
+machine: about 95 s from a fresh clone with an empty npm cache, 15-45 s once node_modules exists.
 """
 
 from __future__ import annotations
