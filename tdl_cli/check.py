@@ -47,13 +47,14 @@ def report(ws, load_errors, diags, fmt: str, out=sys.stdout) -> int:
     """Print diagnostics; return 1 if any error (or unreadable input), else 0."""
     if fmt == "json":
         rows = [as_json(d) for d in diags]
-        rows += [{"file": e.path, "line": 0, "column": 0, "end_line": 0, "end_column": 0, "severity": "error",
+        rows += [{"file": e.path, "line": 1, "column": 1, "end_line": 1, "end_column": 1, "severity": "error",
                   "code": "TDL000", "message": e.message} for e in load_errors]
         json.dump(rows, out, indent=2)
         out.write("\n")
     else:
         for e in load_errors:
-            print(f"{e.path}: error: {e.message} [TDL000]", file=out)
+            # file:1:1 so that editors' problem matchers place it too
+            print(f"{e.path}:1:1: error: {e.message} [TDL000]", file=out)
         for d in diags:
             print(as_text(d), file=out)
         counts = {s: sum(1 for d in diags if d.severity is s) for s in Severity}
