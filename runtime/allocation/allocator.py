@@ -98,9 +98,12 @@ def _solve(
             upper = min(upper, result.served_upper_bound)
         if result.optimal and result.plan is not None:
             return result.plan, plan_cost(problem, result.plan), upper
-        if better(problem, result.plan, plan):
-            plan = result.plan  # type: ignore[assignment]
-            lower = cost_lower_bound(problem, len(plan), lp)
+        if result.plan is not None:
+            # An unfinished ILP's robots may be far from the best for its set of tasks; re-assign them.
+            improved = assign(problem, result.plan) or result.plan
+            if better(problem, improved, plan):
+                plan = improved
+                lower = cost_lower_bound(problem, len(plan), lp)
         if result.cost_lower_bound is not None and len(plan) >= upper:
             lower = max(lower, result.cost_lower_bound)  # the ILP's bound is for serving `upper` tasks
     return plan, min(lower, plan_cost(problem, plan)), upper  # min: never above what we achieved (LP round-off)
