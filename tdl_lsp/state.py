@@ -117,7 +117,8 @@ class ServerState:
             return False
         text, err = read_text(Path(path))
         if err is not None:
-            log.warning("cannot index %s: %s", path, err.message)
+            if os.path.exists(path):  # a closed untitled or deleted document is no news
+                log.warning("cannot index %s: %s", path, err.message)
             self.ws.remove_document(uri)
             return True
         self.ws.set_document(uri, text)

@@ -38,14 +38,14 @@ def units(text: str, encoding: str) -> int:
     return len(text.encode("utf-16-le")) // 2
 
 
-def make_capabilities(*, pull: bool = False, encodings: list[str] | None = None,
-                      watch: bool = True) -> lsp.ClientCapabilities:
+def make_capabilities(*, pull: bool = False, encodings: list[str] | None = None, watch: bool = True,
+                      markdown: bool = True, snippets: bool = True) -> lsp.ClientCapabilities:
+    formats = [lsp.MarkupKind.Markdown, lsp.MarkupKind.PlainText] if markdown else [lsp.MarkupKind.PlainText]
     td = lsp.TextDocumentClientCapabilities(
         synchronization=lsp.TextDocumentSyncClientCapabilities(did_save=True),
         completion=lsp.CompletionClientCapabilities(
-            completion_item=lsp.ClientCompletionItemOptions(
-                snippet_support=True, documentation_format=[lsp.MarkupKind.Markdown, lsp.MarkupKind.PlainText])),
-        hover=lsp.HoverClientCapabilities(content_format=[lsp.MarkupKind.Markdown, lsp.MarkupKind.PlainText]),
+            completion_item=lsp.ClientCompletionItemOptions(snippet_support=snippets, documentation_format=formats)),
+        hover=lsp.HoverClientCapabilities(content_format=formats),
         signature_help=lsp.SignatureHelpClientCapabilities(),
         definition=lsp.DefinitionClientCapabilities(link_support=False),
         references=lsp.ReferenceClientCapabilities(),
@@ -263,11 +263,10 @@ def copy_workspace(dest: Path, source: Path = FIXTURE_WS) -> Path:
     return root
 
 
-async def start(root: Path, *, pull: bool = False, encodings: list[str] | None = None,
-                watch: bool = True, folders: bool = True, wait_indexed: bool = True) -> Session:
+async def start(root: Path, *, folders: bool = True, wait_indexed: bool = True, **caps) -> Session:
     client = await ClientServerConfig(server_command=SERVER_CMD, client_factory=make_client).start()
     params = lsp.InitializeParams(
-        capabilities=make_capabilities(pull=pull, encodings=encodings, watch=watch),
+        capabilities=make_capabilities(**caps),
         root_uri=root.as_uri(),
         workspace_folders=[lsp.WorkspaceFolder(uri=root.as_uri(), name=root.name)] if folders else None)
     result = await asyncio.wait_for(client.initialize_session(params), TIMEOUT)
@@ -276,7 +275,7 @@ async def start(root: Path, *, pull: bool = False, encodings: list[str] | None =
         while not any(m.message.startswith("tdl-lsp: indexed") for m in client.log_messages):
             assert time.monotonic() < deadline, "the server never reported indexing the workspace"
             await asyncio.sleep(0.005)
-    return Session(client, root, result, pull)
+    return Session(client, root, result, caps.get("pull", False))
 
 
 async def stop(session: Session) -> None:
