@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import difflib
+import re
 from dataclasses import dataclass
 from typing import Iterator
 
@@ -125,6 +127,35 @@ class Line:
     end: int  # offset of the line end (before the newline)
     indent: int
     blank: bool  # blank or comment-only
+    item: bool = True  # could start a top-level item (see `_could_start_item`)
+
+
+_MEMBER_WORDS = frozenset({"simpleAction", "rosNode", "setup", "PublishedData", "Parameters", "task"})
+_WORD_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _could_start_item(stripped: str) -> bool:
+    """Whether a line, were it at the top level, would start an item of its own: a `robot` or
+    `compositeTask` header, or some other header (`word ...:`, a misspelt keyword). A line that is not
+    (stray text, or a member's or a task's header typed at column 0) stays in the block above it, so
+    that one stray line does not cut the rest of a robot off its header."""
+    m = _WORD_RE.match(stripped)
+    if not m:
+        return False
+    if m.group() in ("robot", "compositeTask"):
+        return True
+    word = m.group()
+    if word in _MEMBER_WORDS or not stripped.split("#", 1)[0].rstrip().endswith(":"):
+        return False
+    # A header of another kind: an item only if its first word looks like a misspelt item keyword
+    # (`robt r:`) rather than like a member keyword with a stray character (`xsimpleAction go():`).
+    item = max(_similarity(word, k) for k in ("robot", "compositeTask"))
+    member = max(_similarity(word, k) for k in _MEMBER_WORDS)
+    return item >= 0.6 and item > member
+
+
+def _similarity(a: str, b: str) -> float:
+    return difflib.SequenceMatcher(None, a.lower(), b.lower()).ratio()
 
 
 def split_lines(text: str) -> list[Line]:
@@ -135,7 +166,7 @@ def split_lines(text: str) -> list[Line]:
         stripped = body.strip(" \t\f\r")
         lines.append(Line(number, offset, offset + len(body),
                           indent_width(leading_whitespace(body)),
-                          not stripped or stripped.startswith("#")))
+                          not stripped or stripped.startswith("#"), _could_start_item(stripped)))
         offset += len(raw) + 1
     return lines
 
@@ -192,7 +223,7 @@ def document_base(lines: list[Line]) -> int:
 
 def top_level(lines: list[Line]) -> list[Block]:
     """Top-level blocks of a file: the first non-blank line, then every line no more indented than
-    the document's base (`document_base`)."""
+    the document's base (`document_base`) that could start an item (`Line.item`)."""
     nonblank = [ln for ln in lines if not ln.blank]
     if not nonblank:
         return []
@@ -201,7 +232,7 @@ def top_level(lines: list[Line]) -> list[Block]:
     start = None
     prev = None
     for ln in nonblank:
-        if start is None or ln.indent <= base:
+        if start is None or (ln.indent <= base and ln.item):
             if start is not None:
                 result.append(Block(start, prev))
             start = ln.number

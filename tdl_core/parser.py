@@ -210,11 +210,42 @@ class _Builder:
                 self._item(item, robots, composites)
         except _Failure:
             self.diagnostics.clear()
+            source = self.text
+            self._blank_stray_lines(base)
             for n, block in enumerate(layout.top_level(self.lines)):
                 if n > 0 and self.lines[block.first].indent != base:
                     self._misaligned(block)
                 self._recover_item(block, robots, composites, base if n == 0 else None)
+            self.text = source
         return Document(self.file, self.text, tuple(robots), tuple(composites), tuple(self.diagnostics))
+
+    def _blank_stray_lines(self, base: int) -> None:
+        """Lines at the top level that start no item (`layout.Line.item` false) get their own
+        diagnostic. A member's or task's header there stays in the block above (as a misplaced child);
+        any other stray text (typed at column 0 inside a robot, say) is then read as a blank line, so
+        that the block around it is recovered as if it were not there. The text keeps its length and
+        line breaks: every offset and position stays the same."""
+        first = next((ln.number for ln in self.lines if not ln.blank), None)
+        stray = [ln for ln in self.lines
+                 if not ln.blank and not ln.item and ln.indent <= base and ln.number != first]
+        if not stray:
+            return
+        chars = list(self.text)
+        for ln in stray:
+            body = self.text[ln.start:ln.end]
+            word = re.match(r"[A-Za-z_]\w*", body.lstrip(" \t\f"))
+            if word and word.group() in layout._MEMBER_WORDS:
+                # A member's header at column 0: kept (it and its body are recovered in the block above).
+                self.diagnostics.append(diag(
+                    "TDL002", f"'{word.group()}' must be indented under the header of the block it belongs to",
+                    self.file, self._line_range(ln.number)))
+                continue
+            if self._try(layout.Block(ln.number, ln.number), "start", ln.indent) is not None:
+                self.diagnostics.append(diag("TDL001", "unexpected text at the top level; expected "
+                                             "'compositeTask', 'robot'", self.file, self._line_range(ln.number)))
+            chars[ln.start:ln.end] = " " * (ln.end - ln.start)
+        self.text = "".join(chars)
+        self.lines = layout.split_lines(self.text)
 
     def _layout(self, problems: list[layout.LayoutProblem]) -> None:
         for p in problems:
@@ -257,6 +288,12 @@ class _Builder:
         lead = len(body) - len(body.lstrip(" \t\f"))
         return self.index.range(line.start + lead, line.start + len(body.rstrip()))
 
+    def _reported_in(self, block: layout.Block, since: int) -> bool:
+        """Whether a diagnostic was recorded since `since`, or one of the stray lines' inside `block`."""
+        if len(self.diagnostics) > since:
+            return True
+        return any(block.first <= d.range.start.line <= block.last for d in self.diagnostics)
+
     def _misaligned(self, block: layout.Block) -> None:
         self.diagnostics.append(diag("TDL002", "unindent does not match any outer indentation level",
                                      self.file, self._line_range(block.first)))
@@ -269,8 +306,11 @@ class _Builder:
                                          self.file, self._line_range(block.first)))
             return kids
         width = self.lines[kids[0].first].indent
+        header = self.lines[block.first].indent
         for k in kids[1:]:
-            if self.lines[k.first].indent != width:
+            indent = self.lines[k.first].indent
+            # A stray line at or left of the header (see layout.top_level) gets its syntax error only.
+            if indent != width and indent > header:
                 self._misaligned(k)
         return kids
 
@@ -324,7 +364,7 @@ class _Builder:
             self.base = head_base
             composites.append(CompositeTask(name, self.file, self._block_range(block), name_range,
                                             params, tuple(tasks)))
-        if len(self.diagnostics) == before and failure is not None:
+        if failure is not None and not self._reported_in(block, before):
             self.diagnostics.append(failure)  # the block fails as a whole: never stay silent about it
 
     def _recovered_name(self, head: Tree | None, m: re.Match | None, header: layout.Line) -> tuple[str, Range]:
@@ -357,7 +397,7 @@ class _Builder:
                     topics.append((self.base, t))
             if head is not None:
                 result = Tree("recovered_published", topics)
-        if len(self.diagnostics) == before and failure is not None:
+        if failure is not None and not self._reported_in(block, before):
             self.diagnostics.append(failure)
         return result
 
@@ -367,6 +407,10 @@ class _Builder:
         if tree is not None:
             return self._task(tree)
         header = self.lines[block.first]
+        m = _HEADER_RE.match(self.text[header.start:header.end])
+        if not (m and m.group(1) == "task"):
+            self.diagnostics.append(failure)  # not a task at all (a stray line): its syntax error only
+            return None
         head = self._try(block, "task_head_line", header_only=True)
         head_base = self.base
         refs = []
@@ -374,11 +418,8 @@ class _Builder:
             t = self._try(child, "action_ref")
             if t is not None:
                 refs.append(self._action_ref(t))
-        if len(self.diagnostics) == before and failure is not None:
+        if failure is not None and not self._reported_in(block, before):
             self.diagnostics.append(failure)
-        m = _HEADER_RE.match(self.text[header.start:header.end])
-        if head is None and not (m and m.group(1) == "task"):
-            return None
         self.base = head_base
         name, name_range = self._recovered_name(head, m, header)
         return Task(name, self._block_range(block), name_range, tuple(refs))
