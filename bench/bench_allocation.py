@@ -107,7 +107,9 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         optimum = dict(zip(jobs, pool.map(reference, jobs)))
-    print(f"optimum of {len(jobs)} instances by ILP in {time.perf_counter() - started:.0f} s (not part of any timing)\n")
+    print(
+        f"optimum of {len(jobs)} instances by ILP in {time.perf_counter() - started:.0f} s (not part of any timing)\n"
+    )
 
     limit = args.time_limit
     header = (
@@ -128,7 +130,9 @@ def main(argv: list[str] | None = None) -> int:
             runs["default"].append(measure(robots_, tasks_, "default", limit))
             runs["heuristic only"].append(measure(robots_, tasks_, "default", limit, heuristic_only=True))
         opt_served = statistics.fmean(ref[0] for ref in refs)
-        print(f"{f'{r} x {c}':>15} {'optimum (ILP)':<16} {opt_served:>7.2f} {'':>6} {'':>5} {'':>9} {'':>8} {'':>8} {'':>8} {'':>7}")
+        print(
+            f"{f'{r} x {c}':>15} {'optimum (ILP)':<16} {opt_served:>7.2f} {'':>6} {'':>5} {'':>9} {'':>8} {'':>8} {'':>8} {'':>7}"
+        )
         for method, method_runs in runs.items():
             s = summarise(method_runs, refs)
             all_summary[(r, c, method)] = s
@@ -137,7 +141,9 @@ def main(argv: list[str] | None = None) -> int:
                 f"{s['mean_gap']:>9.2f} {s['p90_gap']:>8.2f} {s['max_gap']:>8.2f} {1000 * s['time']:>8.1f} {1000 * s['time_max']:>7.0f}"
             )
         d, t = all_summary[(r, c, "default")], all_summary[(r, c, "thesis")]
-        print(f"{'':>15} {'default/thesis':<16} cost x{d['cost'] / t['cost']:.3f}, served x{d['served'] / t['served']:.3f}, time x{d['time'] / t['time']:.1f}")
+        print(
+            f"{'':>15} {'default/thesis':<16} cost x{d['cost'] / t['cost']:.3f}, served x{d['served'] / t['served']:.3f}, time x{d['time'] / t['time']:.1f}"
+        )
     if unproven:
         print(f"\n{unproven} instance(s) without a proven optimum were left out of the comparisons")
 

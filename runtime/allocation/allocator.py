@@ -90,7 +90,9 @@ def _solve(
     upper = min(len(candidates), served_upper_bound(problem, feas.type_of_robot, feas.type_allowed))
     use_ilp = method == "optimal" or int(problem.allowed.sum()) <= ILP_MAX_PAIRS
     edges = candidate_edges(problem)
-    plan, lp = heuristic(problem, feas, candidates, edges, upper, started + budget * (HEURISTIC_SHARE if use_ilp else 1.0))
+    plan, lp = heuristic(
+        problem, feas, candidates, edges, upper, started + budget * (HEURISTIC_SHARE if use_ilp else 1.0)
+    )
     lower = cost_lower_bound(problem, len(plan), lp)
     if use_ilp:
         result = solve_ilp(problem, deadline, known_count=len(plan), count_bound=upper)
@@ -119,16 +121,17 @@ def _reason(problem: Problem, feas: Feasibility, c: int) -> tuple[Reason, str]:
             )
     for sub, k in zip(task.tasks, problem.slots(c)):
         if not problem.allowed[:, k].any():
-            return Reason.NO_CAPABLE_ROBOT_AVAILABLE, (
-                f"every robot able to do sub-task {sub.name!r} is busy"
-            )
+            return Reason.NO_CAPABLE_ROBOT_AVAILABLE, (f"every robot able to do sub-task {sub.name!r} is busy")
     if not feas.fits([c]):
         staffed = feas.matched_slots([c])
         return Reason.TOO_FEW_ROBOTS, (
             f"its {len(task.tasks)} sub-tasks need {len(task.tasks)} distinct free robots, "
             f"but at most {staffed} of them can be staffed at once"
         )
-    return Reason.ROBOTS_ASSIGNED_ELSEWHERE, "it could be served alone, but its possible robots were given to other composite tasks"
+    return (
+        Reason.ROBOTS_ASSIGNED_ELSEWHERE,
+        "it could be served alone, but its possible robots were given to other composite tasks",
+    )
 
 
 def _report(

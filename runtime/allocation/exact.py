@@ -48,7 +48,9 @@ def _plan_from(problem: Problem, edges: Edges, x: np.ndarray) -> Plan:
     return {int(c): tuple(robot_of_slot[k] for k in problem.slots(int(c))) for c in served}
 
 
-def solve_ilp(problem: Problem, deadline: float, known_count: int | None = None, count_bound: int | None = None) -> IlpResult:
+def solve_ilp(
+    problem: Problem, deadline: float, known_count: int | None = None, count_bound: int | None = None
+) -> IlpResult:
     """Solve the ILP on all allowed pairs within ``deadline`` (a ``time.perf_counter()`` value).
 
     ``known_count`` is a served count already achieved (by the heuristic) and

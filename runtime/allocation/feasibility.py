@@ -64,9 +64,11 @@ class Feasibility:
         slot_mask = (type_allowed.astype(np.int64) << np.arange(n_types)[:, None]).sum(axis=0)  # (K,)
         only_in = (slot_mask[:, None] & ~subsets[None, :]) == 0  # (K, 2**T): slot takes only types in U
         # per composite task: how many of its slots only types in U can take
-        self.task_demand = np.add.reduceat(only_in.astype(np.int64), problem.task_start[:-1], axis=0) if (
-            problem.n_tasks and problem.n_slots
-        ) else np.zeros((problem.n_tasks, len(subsets)), dtype=np.int64)
+        self.task_demand = (
+            np.add.reduceat(only_in.astype(np.int64), problem.task_start[:-1], axis=0)
+            if (problem.n_tasks and problem.n_slots)
+            else np.zeros((problem.n_tasks, len(subsets)), dtype=np.int64)
+        )
 
     def servable_alone(self) -> list[int]:
         """The composite tasks that could be served if they were the only one."""

@@ -48,7 +48,9 @@ class Edges:
     cost: np.ndarray
 
 
-def candidate_edges(problem: Problem, per_slot: int = CANDIDATES_PER_SLOT, per_robot: int = CANDIDATES_PER_ROBOT) -> Edges:
+def candidate_edges(
+    problem: Problem, per_slot: int = CANDIDATES_PER_SLOT, per_robot: int = CANDIDATES_PER_ROBOT
+) -> Edges:
     """Each slot's ``per_slot`` cheapest allowed robots plus each robot's ``per_robot`` cheapest slots."""
     keep = np.zeros(problem.cost.shape, dtype=bool)
     n_r, n_k = problem.cost.shape

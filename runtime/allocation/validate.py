@@ -62,9 +62,13 @@ def check_allocation(
         missing = sub.actions - robot.actions
         if missing:
             problems.append(f"robot {a.robot!r} lacks {sorted(missing)} for {a.composite_task}/{a.task}")
-        expected = raw[r, c] if raw.shape[1] == len(composite_tasks) else raw[r, slot_offset[a.composite_task] + subs[a.task]]
+        expected = (
+            raw[r, c] if raw.shape[1] == len(composite_tasks) else raw[r, slot_offset[a.composite_task] + subs[a.task]]
+        )
         if not math.isfinite(a.cost) or not math.isclose(a.cost, float(expected), rel_tol=rel_tol, abs_tol=1e-9):
-            problems.append(f"{a.composite_task}/{a.task} by {a.robot!r}: cost {a.cost} but the cost model says {expected}")
+            problems.append(
+                f"{a.composite_task}/{a.task} by {a.robot!r}: cost {a.cost} but the cost model says {expected}"
+            )
 
     for task_id, counts in staffed.items():
         task = task_by_id[task_id][1]

@@ -19,7 +19,9 @@ from runtime.allocation.model import CompositeTask, Robot
 from runtime.allocation.random_instances import random_instance
 
 
-def small_random_instance(seed: int, max_robots: int = 9, max_tasks: int = 5) -> tuple[tuple[Robot, ...], tuple[CompositeTask, ...]]:
+def small_random_instance(
+    seed: int, max_robots: int = 9, max_tasks: int = 5
+) -> tuple[tuple[Robot, ...], tuple[CompositeTask, ...]]:
     """A varied small instance: sizes, types, actions and busy robots all drawn from ``seed``."""
     rng = np.random.default_rng(10_000 + seed)
     n_actions = int(rng.integers(2, 6))

@@ -58,7 +58,9 @@ def test_geodesic_cost_is_great_circle_distance():
     cost = geodesic_cost(robots, tasks)
     assert cost[0, 0] == 0.0
     assert cost[1, 1] == pytest.approx(504_000, rel=0.01)  # Munich-Berlin is about 504 km
-    expected = haversine_m(np.array([[0.0], [48.137]]), np.array([[0.0], [11.575]]), np.array([[0.0, 52.52]]), np.array([[0.0, 13.405]]))
+    expected = haversine_m(
+        np.array([[0.0], [48.137]]), np.array([[0.0], [11.575]]), np.array([[0.0, 52.52]]), np.array([[0.0, 13.405]])
+    )
     np.testing.assert_allclose(cost, expected, rtol=1e-9, atol=1e-6)
     one_degree = geodesic_cost([Robot("x", 0, 0, MOVE)], [CompositeTask("y", "y", 1, 0, (SubTask("s", MOVE),))])[0, 0]
     assert one_degree == pytest.approx(111_195, rel=1e-4)

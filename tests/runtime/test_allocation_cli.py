@@ -20,7 +20,9 @@ INSTANCE = Instance(
         Robot("c", 48.0, 11.002, frozenset({"grip"}), available=False),
     ),
     composite_tasks=(
-        CompositeTask("t1", "fetch", 48.0, 11.0005, (SubTask("carry", frozenset({"move"})), SubTask("hold", frozenset({"grip"})))),
+        CompositeTask(
+            "t1", "fetch", 48.0, 11.0005, (SubTask("carry", frozenset({"move"})), SubTask("hold", frozenset({"grip"})))
+        ),
         CompositeTask("t2", "weld", 48.0, 11.0, (SubTask("w", frozenset({"weld"})),)),
     ),
 )
@@ -43,7 +45,16 @@ def test_default_output_is_the_documented_json(instance_file):
     done = tdl_allocate(str(instance_file))
     assert done.returncode == 0, done.stderr
     out = json.loads(done.stdout)
-    assert set(out) == {"assignments", "unassigned", "served", "total_cost", "lower_bound", "served_upper_bound", "method", "seconds"}
+    assert set(out) == {
+        "assignments",
+        "unassigned",
+        "served",
+        "total_cost",
+        "lower_bound",
+        "served_upper_bound",
+        "method",
+        "seconds",
+    }
     assert out["method"] == "default"
     assert out["served"] == 1
     teams = {(a["composite_task"], a["task"]): a["robot"] for a in out["assignments"]}
@@ -51,7 +62,11 @@ def test_default_output_is_the_documented_json(instance_file):
     assert all(set(a) == {"composite_task", "task", "robot", "cost"} for a in out["assignments"])
     assert out["total_cost"] == pytest.approx(sum(a["cost"] for a in out["assignments"]))
     assert out["unassigned"] == [
-        {"composite_task": "t2", "reason": "no_capable_robot", "detail": "no robot implements every action of sub-task 'w' (weld)"}
+        {
+            "composite_task": "t2",
+            "reason": "no_capable_robot",
+            "detail": "no robot implements every action of sub-task 'w' (weld)",
+        }
     ]
     assert out["lower_bound"] == pytest.approx(out["total_cost"])
     assert out["seconds"] >= 0

@@ -79,7 +79,12 @@ def test_equal_to_the_ilp_whenever_every_task_can_be_served():
         rng = np.random.default_rng(seed)
         n_tasks = int(rng.integers(1, 7))
         robots, tasks = random_instance(
-            seed, n_robots=int(rng.integers(n_tasks, 4 * n_tasks + 4)), n_tasks=n_tasks, min_subtasks=1, n_types=3, n_actions=5
+            seed,
+            n_robots=int(rng.integers(n_tasks, 4 * n_tasks + 4)),
+            n_tasks=n_tasks,
+            min_subtasks=1,
+            n_types=3,
+            n_actions=5,
         )
         served, cost = reference_ilp(robots, tasks)
         if served < len(tasks):

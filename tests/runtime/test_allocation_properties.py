@@ -28,7 +28,10 @@ def instances(draw, max_robots: int = 7, max_tasks: int = 4):
             "job",
             draw(coordinate),
             draw(coordinate),
-            tuple(SubTask(f"s{j}", draw(st.frozensets(st.sampled_from(ACTIONS), min_size=1, max_size=2))) for j in range(draw(st.integers(1, 3)))),
+            tuple(
+                SubTask(f"s{j}", draw(st.frozensets(st.sampled_from(ACTIONS), min_size=1, max_size=2)))
+                for j in range(draw(st.integers(1, 3)))
+            ),
         )
         for c in range(draw(st.integers(0, max_tasks)))
     )
@@ -73,7 +76,9 @@ def test_more_robots_never_serve_fewer_tasks(instance, data):
         return
     i = data.draw(st.integers(0, len(robots) - 1))
     fewer = robots[:i] + robots[i + 1 :]
-    busier = robots[:i] + (Robot(robots[i].name, robots[i].lat, robots[i].lng, robots[i].actions, False),) + robots[i + 1 :]
+    busier = (
+        robots[:i] + (Robot(robots[i].name, robots[i].lat, robots[i].lng, robots[i].actions, False),) + robots[i + 1 :]
+    )
     full = allocate(robots, tasks).served
     assert allocate(fewer, tasks).served <= full
     assert allocate(busier, tasks).served <= full

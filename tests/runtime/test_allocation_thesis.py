@@ -116,7 +116,9 @@ def test_library_thesis_equals_the_loop_transcription(seed):
 def test_ties_are_broken_like_the_loop(seed):
     """Integer costs make many equal bids and equal totals; the tie rules must match too."""
     rng = np.random.default_rng(seed)
-    robots, tasks = random_instance(seed, n_robots=int(rng.integers(2, 12)), n_tasks=int(rng.integers(1, 6)), n_types=2, n_actions=3)
+    robots, tasks = random_instance(
+        seed, n_robots=int(rng.integers(2, 12)), n_tasks=int(rng.integers(1, 6)), n_types=2, n_actions=3
+    )
     n_slots = sum(len(t.tasks) for t in tasks)
     costs = rng.integers(0, 3, size=(len(robots), n_slots)).astype(float)
     costs[rng.random(costs.shape) < 0.1] = math.inf

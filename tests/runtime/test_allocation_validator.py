@@ -40,7 +40,9 @@ def _fleet() -> tuple[tuple[Robot, ...], tuple[CompositeTask, ...]]:
         Robot("busy", 48.0, 11.0, frozenset({"move", "grip"}), available=False),
     )
     tasks = (
-        CompositeTask("t1", "fetch", 48.0, 11.001, (SubTask("carry", frozenset({"move"})), SubTask("hold", frozenset({"grip"})))),
+        CompositeTask(
+            "t1", "fetch", 48.0, 11.001, (SubTask("carry", frozenset({"move"})), SubTask("hold", frozenset({"grip"})))
+        ),
         CompositeTask("t2", "look", 48.0, 11.002, (SubTask("see", frozenset({"camera"})),)),
     )
     return robots, tasks
@@ -82,7 +84,9 @@ def test_checker_catches_a_missing_capability():
 
 def test_checker_catches_a_busy_robot():
     robots, tasks, result = _valid()
-    broken = _with(result, [dataclasses.replace(a, robot="busy") if a.task == "carry" else a for a in result.assignments])
+    broken = _with(
+        result, [dataclasses.replace(a, robot="busy") if a.task == "carry" else a for a in result.assignments]
+    )
     assert any("busy robot" in p for p in check_allocation(robots, tasks, broken))
 
 
@@ -90,7 +94,9 @@ def test_checker_catches_bookkeeping_errors():
     robots, tasks, result = _valid()
     assert any("total_cost" in p for p in check_allocation(robots, tasks, dataclasses.replace(result, total_cost=1.0)))
     assert any("served =" in p for p in check_allocation(robots, tasks, dataclasses.replace(result, served=2)))
-    assert any("neither served" in p for p in check_allocation(robots, tasks, dataclasses.replace(result, unassigned=())))
+    assert any(
+        "neither served" in p for p in check_allocation(robots, tasks, dataclasses.replace(result, unassigned=()))
+    )
     wrong_cost = [dataclasses.replace(a, cost=a.cost + 5) for a in result.assignments]
     assert any("cost model says" in p for p in check_allocation(robots, tasks, _with(result, wrong_cost)))
     low = dataclasses.replace(result, lower_bound=result.total_cost * 2)
