@@ -50,6 +50,7 @@ class BuildResult:
     packages: list[dict] = field(default_factory=list)
     stats: WriteStats | None = None
     seconds: float = 0.0
+    timings: dict = field(default_factory=dict)  # seconds per phase: load, check, generate, write
 
 
 @lru_cache(maxsize=1)
@@ -142,9 +143,9 @@ def generate(ws: Workspace, root: Path, options: Options | None = None) -> Gener
         for c in view.configs:
             out[c["path"]] = render("package/config/parameters.yaml.j2", {**ctx, **c})
 
+        for m in view.modules:  # the modules holding .tdl code; the others are the generator's own
+            diagnostics.extend(_compile_check(f"{base}/{m['path']}", out[m["path"]], source_map, ws, root, view))
         for rel, text in out.items():
-            if rel.endswith(".py"):
-                diagnostics.extend(_compile_check(f"{base}/{rel}", text, source_map, ws, root, view))
             files[f"{base}/{rel}"] = text
         robots_manifest.append({
             "name": view.robot.name, "package": pkg, "source": view.source, "path": base,
@@ -155,6 +156,7 @@ def generate(ws: Workspace, root: Path, options: Options | None = None) -> Gener
             "nodes": [f"/{view.robot.name}/{n['name']}" for n in ctx["nodes"]],
         })
 
+    viewmodel.forget_parsed()
     packages = {v.robot.name: v.package for v in views}
     tasks = viewmodel.tasks_json(ws, root, packages)
     robots = viewmodel.robots_json(views, root)
@@ -210,14 +212,19 @@ def build(paths: list[str], out: str | os.PathLike, *, clean: bool = False,
     """Check the `.tdl` files of `paths`, and if there is no error, write the build into `out`."""
     t0 = time.perf_counter()
     ws, load_errors = load_workspace(paths)
+    t_load = time.perf_counter()
     out_path = Path(out)
     diagnostics = ws.all_diagnostics()
+    t_check = time.perf_counter()
     result = BuildResult(False, out_path, ws, load_errors, diagnostics)
+    result.timings = {"load": t_load - t0, "check": t_check - t_load}
     if load_errors or any(d.is_error for d in diagnostics) or not ws.files:
         result.seconds = time.perf_counter() - t0
         return result
     root = viewmodel.project_root(paths)
     gen = generate(ws, root, options)
+    t_gen = time.perf_counter()
+    result.timings["generate"] = t_gen - t_check
     result.diagnostics = diagnostics + gen.diagnostics
     if any(d.is_error for d in gen.diagnostics):
         result.seconds = time.perf_counter() - t0
@@ -231,6 +238,7 @@ def build(paths: list[str], out: str | os.PathLike, *, clean: bool = False,
             gen.manifest["stale"] = stale
             gen.files[MANIFEST] = _json(gen.manifest)
     result.stats = write_tree(out_path, gen.files, previous, clean)
+    result.timings["write"] = time.perf_counter() - t_gen
     result.packages = [{"robot": r["name"], "package": r["package"], "path": r["path"]}
                        for r in gen.manifest["robots"]]
     result.ok = True

@@ -8,6 +8,7 @@ offset (the source map stores one offset per block).
 from __future__ import annotations
 
 import ast
+import functools
 import io
 import keyword
 import re
@@ -30,6 +31,11 @@ def _width(ws: str) -> int:
 
 
 def reindent(source: str, base: str = INDENT) -> list[str]:
+    return list(_reindent(source, base))
+
+
+@functools.lru_cache(maxsize=2048)
+def _reindent(source: str, base: str) -> tuple[str, ...]:
     """Re-indent Python `source` with PEP 8 spaces (4 per block level), every line prefixed by `base`.
 
     Tabs, spaces or a mix in, 4 spaces per level out. Continuation lines (inside brackets or after a
@@ -44,7 +50,7 @@ def reindent(source: str, base: str = INDENT) -> list[str]:
     try:
         tokens = list(tokenize.generate_tokens(io.StringIO(source + "\n").readline))
     except (tokenize.TokenError, IndentationError, SyntaxError):
-        return [base + ln if ln.strip() else "" for ln in lines]
+        return tuple(base + ln if ln.strip() else "" for ln in lines)
 
     n = len(lines)
     verbatim = [False] * n          # line starts inside a string: leave it alone
@@ -121,7 +127,7 @@ def reindent(source: str, base: str = INDENT) -> list[str]:
             else:
                 extra = " " * max(_width(ws) - _width(start_ws), 0)
             out.append(new_start + extra + body)
-    return out
+    return tuple(out)
 
 
 def _comment_depth(i: int, ws: str, lines: list[str], depth_at: dict[int, int], order: list[int]) -> int:
@@ -321,41 +327,24 @@ def identifier(name: str, taken: set[str] | frozenset[str] = frozenset()) -> str
     return out
 
 
-INTERFACE_IMPORT = re.compile(
-    r"^\s*(?:from\s+([A-Za-z_][A-Za-z0-9_]*)\.(?:msg|srv|action)\b|import\s+([A-Za-z_][A-Za-z0-9_]*)\.(?:msg|srv|action)\b)",
-    re.M)
-
-
-def interface_packages(tree: ast.Module | None) -> set[str]:
-    """ROS interface packages a block imports (`from geometry_msgs.msg import Twist`, `import x.srv`)."""
-    found: set[str] = set()
+def imports(tree: ast.Module | None) -> tuple[set[str], set[str]]:
+    """(ROS interface packages, top-level modules) a block imports, in one walk."""
+    interfaces: set[str] = set()
+    modules: set[str] = set()
     if tree is None:
-        return found
+        return interfaces, modules
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             parts = node.module.split(".")
+            modules.add(parts[0])
             if len(parts) >= 2 and parts[1] in ("msg", "srv", "action"):
-                found.add(parts[0])
-            elif len(parts) == 1:
-                for a in node.names:
-                    if a.name in ("msg", "srv", "action"):
-                        found.add(parts[0])
+                interfaces.add(parts[0])
+            elif len(parts) == 1 and any(a.name in ("msg", "srv", "action") for a in node.names):
+                interfaces.add(parts[0])
         elif isinstance(node, ast.Import):
             for a in node.names:
                 parts = a.name.split(".")
+                modules.add(parts[0])
                 if len(parts) >= 2 and parts[1] in ("msg", "srv", "action"):
-                    found.add(parts[0])
-    return found
-
-
-def imported_top_modules(tree: ast.Module | None) -> set[str]:
-    found: set[str] = set()
-    if tree is None:
-        return found
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            found.add(node.module.split(".")[0])
-        elif isinstance(node, ast.Import):
-            for a in node.names:
-                found.add(a.name.split(".")[0])
-    return found
+                    interfaces.add(parts[0])
+    return interfaces, modules

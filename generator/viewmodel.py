@@ -12,6 +12,7 @@ import os
 import re
 import shlex
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from xml.sax.saxutils import escape as _xml_escape
 
@@ -121,6 +122,7 @@ def project_root(paths: list[str]) -> Path:
     return Path(os.path.commonpath([str(d) for d in dirs]))
 
 
+@lru_cache(maxsize=4096)
 def relative_source(file: str, root: Path) -> str:
     p = Path(file).resolve()
     try:
@@ -135,6 +137,22 @@ def _diag(code: str, severity: Severity, message: str, file: str, rng: Range) ->
 
 # ------------------------------------------------------------------------ code blocks
 
+_parsed: dict[int, tuple[object, object]] = {}
+
+
+def parsed(block):
+    """The AST of a Python block, parsed once per build (None if it does not parse)."""
+    hit = _parsed.get(id(block))
+    if hit is None or hit[0] is not block:
+        hit = (block, pycode.parse(block.dedented))
+        _parsed[id(block)] = hit
+    return hit[1]
+
+
+def forget_parsed() -> None:
+    _parsed.clear()
+
+
 def code_lines(block, source: str, module_level: bool) -> tuple[list[str], list[str], int, int]:
     """Lines of a function body holding `block` (4-space indented, a `# source:` marker first).
 
@@ -145,7 +163,7 @@ def code_lines(block, source: str, module_level: bool) -> tuple[list[str], list[
     if block is None:
         return [], [f"{INDENT}pass"], 0, 0
     text = block.dedented
-    tree = pycode.parse(text)
+    tree = parsed(block) if module_level else None  # actions: parsed only when imports need a look
     lines = pycode.reindent(text, INDENT)
     globals_: list[str] = []
     if module_level:
@@ -268,7 +286,7 @@ def robot_view(ws: Workspace, robot: Robot, root: Path, options: Options,
     segments = []  # (marker, mapped, first tdl line, element)
     if robot.setup:
         segments.append((s_lines[0], s_mapped, s_first, "setup"))
-        tree_sources.append(pycode.parse(robot.setup.dedented))
+        tree_sources.append(parsed(robot.setup))
     taken = set(ROBOT_MODULE_NAMES) | set(dir(builtins))
     functions = {}
     action_views = []
@@ -281,9 +299,11 @@ def robot_view(ws: Workspace, robot: Robot, root: Path, options: Options,
         params = [pycode.identifier(p.name) for p in a.parameters]
         _, lines, mapped, first = code_lines(a.code, source, False)
         if a.code:
-            tree = pycode.parse(a.code.dedented)
-            tree_sources.append(tree)
-            y = pycode.yields_at_top(tree)
+            text = a.code.dedented
+            tree = parsed(a.code) if ("import" in text or "yield" in text) else None
+            if tree is not None:
+                tree_sources.append(tree)
+            y = pycode.yields_at_top(tree) if "yield" in text else None
             if y is not None:
                 line, col = a.code.source_position(y.lineno - 1, y.col_offset)
                 diagnostics.append(_diag("TDL402", Severity.ERROR,
@@ -315,7 +335,7 @@ def robot_view(ws: Workspace, robot: Robot, root: Path, options: Options,
         module_names.add(mod)
         g, lines, mapped, first = code_lines(n.code, source, True)
         if n.code:
-            tree_sources.append(pycode.parse(n.code.dedented))
+            tree_sources.append(parsed(n.code))
         seg = [(lines[0], mapped, first, f"rosNode {n.name}")] if n.code else []
         modules.append({"path": f"{package}/nodes/{mod}.py", "template": "package/pkg/node.py.j2",
                         "segments": seg,
@@ -365,8 +385,9 @@ def robot_view(ws: Workspace, robot: Robot, root: Path, options: Options,
     interfaces: set[str] = set()
     pymods: set[str] = set()
     for t in tree_sources:
-        interfaces |= pycode.interface_packages(t)
-        pymods |= pycode.imported_top_modules(t)
+        i, m = pycode.imports(t)
+        interfaces |= i
+        pymods |= m
     wanted = set(BASE_DEPENDS) | interfaces | {m for m in pymods if m in ROS2_PYTHON_PACKAGES}
     wanted |= {n.name for n in robot.ros_nodes if not n.is_custom}
     wanted |= {m for m in pymods if m in ROS1_ONLY}

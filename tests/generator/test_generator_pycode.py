@@ -150,4 +150,6 @@ def test_identifiers(name, expected):
 def test_interface_packages():
     tree = ast.parse("from geometry_msgs.msg import Twist\nimport nav_msgs.msg\nfrom std_srvs import srv\n"
                      "from math import pi\nimport rospy")
-    assert pycode.interface_packages(tree) == {"geometry_msgs", "nav_msgs", "std_srvs"}
+    interfaces, modules = pycode.imports(tree)
+    assert interfaces == {"geometry_msgs", "nav_msgs", "std_srvs"}
+    assert modules == {"geometry_msgs", "nav_msgs", "std_srvs", "math", "rospy"}
