@@ -93,7 +93,7 @@ def generate(ws: Workspace, root: Path, options: Options | None = None) -> Gener
     for robot in ws.robots():
         if robot.name in {v.robot.name for v in views}:
             continue  # a duplicate robot: TDL101 refused the build already
-        view = viewmodel.robot_view(ws, robot, root, options, diagnostics)
+        view = viewmodel.robot_view(robot, root, options, diagnostics)
         if view.package in seen_packages:
             other = seen_packages[view.package]
             diagnostics.append(Diagnostic("TDL401", Severity.ERROR,
@@ -144,7 +144,7 @@ def generate(ws: Workspace, root: Path, options: Options | None = None) -> Gener
             out[c["path"]] = render("package/config/parameters.yaml.j2", {**ctx, **c})
 
         for m in view.modules:  # the modules holding .tdl code; the others are the generator's own
-            diagnostics.extend(_compile_check(f"{base}/{m['path']}", out[m["path"]], source_map, ws, root, view))
+            diagnostics.extend(_compile_check(f"{base}/{m['path']}", out[m["path"]], source_map, ws, view))
         for rel, text in out.items():
             files[f"{base}/{rel}"] = text
         robots_manifest.append({
@@ -157,8 +157,7 @@ def generate(ws: Workspace, root: Path, options: Options | None = None) -> Gener
         })
 
     viewmodel.forget_parsed()
-    packages = {v.robot.name: v.package for v in views}
-    tasks = viewmodel.tasks_json(ws, root, packages)
+    tasks = viewmodel.tasks_json(ws, root)
     robots = viewmodel.robots_json(views, root)
     files[f"{MISSION_DIR}/tasks.json"] = _json(tasks)
     files[f"{MISSION_DIR}/robots.json"] = _json(robots)
@@ -180,8 +179,7 @@ def _json(data) -> str:
     return json.dumps(data, indent=2, ensure_ascii=False) + "\n"
 
 
-def _compile_check(path: str, text: str, source_map: dict, ws: Workspace, root: Path,
-                   view: RobotView) -> list[Diagnostic]:
+def _compile_check(path: str, text: str, source_map: dict, ws: Workspace, view: RobotView) -> list[Diagnostic]:
     """TDL402: a generated module that does not compile, reported at the .tdl line it comes from."""
     try:
         compile(text, path, "exec", dont_inherit=True)

@@ -247,8 +247,7 @@ def dump_yaml(data) -> str:
 
 # ------------------------------------------------------------------------ a robot
 
-def robot_view(ws: Workspace, robot: Robot, root: Path, options: Options,
-               diagnostics: list[Diagnostic]) -> RobotView:
+def robot_view(robot: Robot, root: Path, options: Options, diagnostics: list[Diagnostic]) -> RobotView:
     source = relative_source(robot.file, root)
     package = package_name(robot.name)
     ns = robot.name
@@ -434,7 +433,6 @@ def robot_view(ws: Workspace, robot: Robot, root: Path, options: Options,
     }
     view = RobotView(robot, package, source, context, modules, configs,
                      [e["name"] for e in executables], [f"launch/{launch_py}", f"launch/{launch_yaml}"])
-    view.context["remap_pairs"] = remaps
     return view
 
 
@@ -462,7 +460,7 @@ def _loc(file: str, rng: Range, root: Path) -> dict:
     return {"file": relative_source(file, root), "line": rng.start.line + 1, "column": rng.start.column + 1}
 
 
-def tasks_json(ws: Workspace, root: Path, packages: dict[str, str]) -> dict:
+def tasks_json(ws: Workspace, root: Path) -> dict:
     composites = []
     for ct in ws.composite_tasks():
         tasks = []

@@ -136,7 +136,7 @@ def test_generated_code_is_indented_with_spaces(built):
 
 
 def test_package_xml_is_valid_format_3(built):
-    from catkin_pkg.package import parse_package
+    parse_package = pytest.importorskip("catkin_pkg.package", reason="catkin_pkg comes with colcon").parse_package
 
     for pkg in packages(built):
         p = parse_package(str(pkg / "package.xml"))  # validates name, version, maintainer e-mail, ...

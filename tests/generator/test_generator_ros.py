@@ -31,6 +31,8 @@ def test_colcon_builds_every_football_package(football_install):
     for name in names:
         pkg = football_install / name
         assert (pkg / "share/ament_index/resource_index/packages" / name).is_file()
+        # colcon built it as ros.ament_python (a package.xml it cannot read makes it plain Python)
+        assert (pkg / "share" / name / "hook" / "ament_prefix_path.dsv").is_file()
         assert {p.name for p in (pkg / "lib" / name).iterdir()} == {"task_allocation", "run_action", "gps"}
         robot = name[: -len("_tdl")]
         assert (pkg / "share" / name / "launch" / f"{robot}.launch.py").is_file()

@@ -7,7 +7,6 @@ import importlib
 import subprocess
 import sys
 import threading
-from pathlib import Path
 
 import pytest
 

@@ -414,6 +414,7 @@ def run_task_allocation(module, args=None) -> int:
     context.attach(node, module)
     runner = ActionRunner(module)
     status = {"state": "starting", "error": None, "seq": 0}
+    beat_lock = threading.Lock()
     try:
         period = float(node.declare_parameter("heartbeat_period", 1.0).value)
         publisher = node.create_publisher(String, ROBOTS_TOPIC, _qos_latched())
@@ -422,7 +423,9 @@ def run_task_allocation(module, args=None) -> int:
 
         def heartbeat() -> None:
             pose = context.pose()
-            status["seq"] += 1
+            with beat_lock:
+                status["seq"] += 1
+                seq = status["seq"]
             message = {
                 "schema": SCHEMA,
                 "robot": module.ROBOT_NAME,
@@ -435,7 +438,7 @@ def run_task_allocation(module, args=None) -> int:
                 "published_data": {name: {"topic": context.resolved(topic), "value": context.data(name)}
                                    for name, topic in context.published_data.items()},
                 "pose": None if pose is None else {"x": pose.x, "y": pose.y, "yaw": pose.yaw},
-                "seq": status["seq"],
+                "seq": seq,
                 "stamp": time.time(),
             }
             publisher.publish(String(data=json.dumps(message)))
