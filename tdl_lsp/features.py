@@ -493,6 +493,22 @@ def context_at(index: LineIndex, pos: Position) -> Context:
 
 
 def _action_items(state: ServerState) -> list[lsp.CompletionItem]:
+    """One item per simple action name. They depend only on the robots, so they are kept while the
+    workspace's Robot objects stay the same ones (typing in a task file, or a request after another)."""
+    robots = state.ws.robots()
+    key = (state.markdown_completion, state.snippets)
+    cached = state._action_items
+    if cached is not None and cached[1] == key and len(cached[0]) == len(robots) \
+            and all(a is b for a, b in zip(cached[0], robots)):
+        return cached[2]
+    items = _build_action_items(state)
+    if not state.snippets:
+        _plain_items(items)
+    state._action_items = (tuple(robots), key, items)
+    return items
+
+
+def _build_action_items(state: ServerState) -> list[lsp.CompletionItem]:
     items = []
     for name in state.ws.action_names():
         impls = state.ws.implementations(name)
@@ -546,12 +562,17 @@ def completion(state: ServerState, uri: str, pos: Position) -> lsp.CompletionLis
         items = _snippets([("Parameters:", "Parameters:\n\t${1:name}: ${2:value}", "ROS parameters (YAML)")])
     elif ctx.kind == "top":
         items = _snippets(TOP_SNIPPETS)
-    if not state.snippets:  # the client would insert "${1:name}" literally: give it plain text
-        for item in items:
-            if item.insert_text_format == lsp.InsertTextFormat.Snippet:
-                item.insert_text = _plain_snippet(item.insert_text or item.label)
-                item.insert_text_format = lsp.InsertTextFormat.PlainText
+    if not state.snippets and ctx.kind != "task":  # (the action items are converted once, when cached)
+        _plain_items(items)
     return lsp.CompletionList(is_incomplete=False, items=items)
+
+
+def _plain_items(items: list[lsp.CompletionItem]) -> None:
+    """For a client without snippet support, which would insert "${1:name}" literally."""
+    for item in items:
+        if item.insert_text_format == lsp.InsertTextFormat.Snippet:
+            item.insert_text = _plain_snippet(item.insert_text or item.label)
+            item.insert_text_format = lsp.InsertTextFormat.PlainText
 
 
 def _plain_snippet(body: str) -> str:

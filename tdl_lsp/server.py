@@ -22,7 +22,10 @@ from .state import ServerState, path_to_uri, uri_to_path
 
 log = logging.getLogger("tdl_lsp")
 
-DEBOUNCE_S = 0.01  # coalesces a burst of keystrokes; small enough to stay within the latency budget
+# The publish after an edit waits this long: enough for the changes already queued behind it to be
+# read first (a burst of keystrokes is then parsed and checked once), short enough to stay inside the
+# keystroke → diagnostics budget. Edits are parsed lazily (ServerState.ws), so no parse waits for it.
+DEBOUNCE_S = 0.004
 
 
 class TdlServer(LanguageServer):
@@ -151,7 +154,7 @@ def initialized(ls: TdlServer, params: lsp.InitializedParams) -> None:
 def did_open(ls: TdlServer, params: lsp.DidOpenTextDocumentParams) -> None:
     uri = params.text_document.uri
     ls.state.open.add(uri)
-    ls.state.set_text(uri, params.text_document.text)
+    ls.state.set_text(uri, params.text_document.text, lazy=True)
     ls.schedule(uri, params.text_document.version, delay=0)
 
 
@@ -159,7 +162,7 @@ def did_open(ls: TdlServer, params: lsp.DidOpenTextDocumentParams) -> None:
 def did_change(ls: TdlServer, params: lsp.DidChangeTextDocumentParams) -> None:
     uri = params.text_document.uri
     doc = ls.workspace.get_text_document(uri)  # pygls has applied the incremental changes
-    ls.state.set_text(uri, doc.source)
+    ls.state.set_text(uri, doc.source, lazy=True)  # parsed when next needed: by the publish, or a request
     ls.schedule(uri, params.text_document.version)
 
 

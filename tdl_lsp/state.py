@@ -83,7 +83,9 @@ class Lines:
 
 class ServerState:
     def __init__(self) -> None:
-        self.ws = Workspace()
+        self._ws = Workspace()
+        self._pending: dict[str, str] = {}  # editor texts not parsed yet (see `ws`)
+        self._action_items: tuple | None = None  # completion items cache (see features._action_items)
         self.open: set[str] = set()  # URIs the editor has open (their text wins over disk)
         self.roots: list[str] = []
         self._lines: dict[str, tuple[int, Lines]] = {}
@@ -92,6 +94,17 @@ class ServerState:
         self.markdown_hover = True  # what the client renders (set from its capabilities)
         self.markdown_completion = True
         self.snippets = True
+
+    @property
+    def ws(self) -> Workspace:
+        """The workspace, with every editor text received so far parsed in. An edit only records its
+        text (`set_text(..., lazy=True)`); the parse happens on the first use after it, so that a burst
+        of keystrokes is parsed once, not once per keystroke."""
+        if self._pending:
+            pending, self._pending = self._pending, {}
+            for uri, text in pending.items():
+                self._ws.set_document(uri, text)
+        return self._ws
 
     # ----- documents
     def text(self, uri: str) -> str:
@@ -106,8 +119,12 @@ class ServerState:
             self._lines[uri] = cached
         return cached[1]
 
-    def set_text(self, uri: str, text: str) -> None:
-        self.ws.set_document(uri, text)
+    def set_text(self, uri: str, text: str, lazy: bool = False) -> None:
+        if lazy:
+            self._pending[uri] = text
+        else:
+            self._pending.pop(uri, None)
+            self.ws.set_document(uri, text)
 
     def load_from_disk(self, uri: str) -> bool:
         if uri in self.open:
@@ -125,6 +142,7 @@ class ServerState:
         return True
 
     def remove(self, uri: str) -> None:
+        self._pending.pop(uri, None)
         self.open.discard(uri)
         self.ws.remove_document(uri)
         self._lines.pop(uri, None)

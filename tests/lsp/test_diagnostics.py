@@ -41,14 +41,10 @@ async def test_watchers_registered_only_when_the_client_can(start_session):
     await s.published_for("tasks/play.tdl")
     assert [(r.method, r.register_options["watchers"][0]["globPattern"]) for r in s.client.registrations] == [
         (lsp.WORKSPACE_DID_CHANGE_WATCHED_FILES, "**/*.tdl")]
-    s2 = await start_session(watch=False)
-    await s2.published_for("tasks/play.tdl")
+    # no dynamic registration, and a root URI without workspace folders: indexed all the same
+    s2 = await start_session(watch=False, folders=False)
+    assert summary((await s2.published_for("tasks/entertain.tdl")).diagnostics) == [("TDL102", 10, 2)]
     assert s2.client.registrations == []
-
-
-async def test_root_uri_without_workspace_folders_is_indexed(start_session):
-    s = await start_session(folders=False)
-    assert summary((await s.published_for("tasks/entertain.tdl")).diagnostics) == [("TDL102", 10, 2)]
 
 
 async def test_did_open_publishes_for_that_version_even_if_unchanged(session):

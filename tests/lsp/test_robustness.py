@@ -7,6 +7,8 @@ from __future__ import annotations
 import asyncio
 import random
 
+import pygls.exceptions
+import pytest
 from lsprotocol import types as lsp
 
 from conftest import FIXTURE_WS
@@ -112,6 +114,9 @@ async def test_garbage_documents_and_positions(session, capfd):
     ghost = session.uri("no/such/file.tdl")
     results = await asyncio.gather(*whole_document(c, ghost), *requests(c, ghost, lsp.Position(line=3, character=3)))
     assert list(results[0]) == [] and list(results[1]) == [] and list(results[2].data) == []
+    # an unknown request is answered with MethodNotFound
+    with pytest.raises(pygls.exceptions.JsonRpcMethodNotFound):
+        await c.protocol.send_request_async("tdl/noSuchMethod", {})
     # still alive and exact
     h = await c.text_document_hover_async(lsp.HoverParams(text_document=session.doc(PLAY),
                                                           position=session.pos(PLAY, "kickBall")))
@@ -119,16 +124,3 @@ async def test_garbage_documents_and_positions(session, capfd):
     await asyncio.sleep(0.2)  # let the server's stderr reach us
     err = capfd.readouterr().err
     assert "Traceback" not in err and " failed" not in err, err[-3000:]
-
-
-async def test_unknown_method_is_an_error_not_a_crash(session):
-    import pygls.exceptions
-    try:
-        await session.client.protocol.send_request_async("tdl/noSuchMethod", {})
-    except pygls.exceptions.JsonRpcMethodNotFound:
-        pass
-    else:
-        raise AssertionError("an unknown request must be answered with MethodNotFound")
-    h = await session.client.text_document_hover_async(lsp.HoverParams(
-        text_document=session.doc(PLAY), position=session.pos(PLAY, "shot_ball")))
-    assert h.contents.value == "Task `shot_ball` can be performed by: `drone`, `turtlebot`"

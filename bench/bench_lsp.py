@@ -1,0 +1,438 @@
+"""Benchmark of the language server over a real stdio connection, on the synthetic ≈20k-line workspace.
+
+    .venv/bin/python bench/bench_lsp.py [--robots 50] [--actions 40] [--composites 300] [-n 200] [--json]
+    .venv/bin/python bench/bench_lsp.py --folder examples/football      # any folder instead
+    .venv/bin/python bench/bench_lsp.py --profile                        # cProfile, in-process
+
+`tdl-lsp` is spawned as `python -m tdl_lsp.server` and driven with pygls's LanguageClient (push
+diagnostics, UTF-16, as VS Code without pull or Neovim 0.7..0.9 would). Measured:
+
+  spawn → first diagnostics    process start (interpreter, imports) + initialize + indexing + checks
+  initialize → first diag.     the same once the process is up (the initialize request is sent after
+                               the server has had time to import): the server's own start-up work
+  initialize → all diag.       until every file of the workspace has been published once
+  keystroke → diagnostics      one incremental didChange, until publishDiagnostics for that version
+                               (the server's 10 ms debounce included), p50/p95, for typing in a robot
+                               file's Python, renaming a robot's action (cross-file effects) and typing
+                               in the task file
+  completion, definition,      request → response, p50/p95
+  hover
+  server memory                VmRSS and VmHWM of the server process, from /proc
+
+Targets: keystroke → diagnostics p95 ≤ 30 ms, completion p95 ≤ 16 ms, initialize → first
+diagnostics ≤ 1.5 s. `--profile` runs the same keystroke and completion workload in-process through
+tdl_lsp.state / tdl_lsp.features under cProfile and prints where the time goes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import cProfile
+import io
+import json
+import os
+import pstats
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(HERE))
+
+from lsprotocol import types as lsp  # noqa: E402
+from pygls.lsp.client import LanguageClient  # noqa: E402
+
+TARGETS = {"keystroke_p95_ms": 30.0, "completion_p95_ms": 16.0, "initialize_first_diag_s": 1.5}
+TIMEOUT = 60.0
+
+
+def percentile(values: list[float], q: float) -> float:
+    s = sorted(values)
+    if not s:
+        return float("nan")
+    k = (len(s) - 1) * q
+    lo = int(k)
+    hi = min(lo + 1, len(s) - 1)
+    return s[lo] + (s[hi] - s[lo]) * (k - lo)
+
+
+def summary(values: list[float]) -> dict:
+    ms = [v * 1000 for v in values]
+    return {"n": len(ms), "p50_ms": round(percentile(ms, 0.5), 2), "p95_ms": round(percentile(ms, 0.95), 2),
+            "max_ms": round(max(ms), 2) if ms else None}
+
+
+def workspace(args) -> tuple[Path, list[Path], object]:
+    if args.folder:
+        root = Path(args.folder).resolve()
+        return root, sorted(root.rglob("*.tdl")), None
+    from synthetic import make_workspace
+    tmp = tempfile.TemporaryDirectory(prefix="tdl-bench-lsp-")
+    root = Path(tmp.name) / "ws"
+    files = make_workspace(root, robots=args.robots, actions=args.actions, composites=args.composites, seed=args.seed)
+    return root, [Path(f) for f in files], tmp
+
+
+# ----------------------------------------------------------------------------- edits
+
+
+class Doc:
+    """The client's copy of an open document (ASCII text assumed for the edit positions)."""
+
+    def __init__(self, client: LanguageClient, path: Path) -> None:
+        self.client = client
+        self.uri = path.as_uri()
+        self.text = path.read_text(encoding="utf-8")
+        self.version = 0
+        client.text_document_did_open(lsp.DidOpenTextDocumentParams(text_document=lsp.TextDocumentItem(
+            uri=self.uri, language_id="tdl", version=0, text=self.text)))
+
+    def position(self, offset: int) -> lsp.Position:
+        line = self.text.count("\n", 0, offset)
+        return lsp.Position(line=line, character=offset - (self.text.rfind("\n", 0, offset) + 1))
+
+    def edit(self, start: int, end: int, new: str) -> int:
+        rng = lsp.Range(start=self.position(start), end=self.position(end))
+        self.text = self.text[:start] + new + self.text[end:]
+        self.version += 1
+        self.client.text_document_did_change(lsp.DidChangeTextDocumentParams(
+            text_document=lsp.VersionedTextDocumentIdentifier(uri=self.uri, version=self.version),
+            content_changes=[lsp.TextDocumentContentChangePartial(range=rng, text=new)]))
+        return self.version
+
+
+def robot_typing(doc: Doc, n: int):
+    """Keystrokes typing a comment at the end of a Python line of the robot's first simple action:
+    every text is new (no cache can know it), the diagnostics of the file stay the same."""
+    at = doc.text.index("\n", doc.text.index("simpleAction"))  # end of the header line
+    at = doc.text.index("\n", at + 1)  # end of the first code line
+    yield at, at, "  #"
+    at += 3
+    for i in range(n - 1):
+        yield at + i, at + i, "abcdefghijklmnopqrstuvwxyz"[i % 26]
+
+
+def robot_rename(doc: Doc, n: int):
+    """Keystrokes appending to, then deleting from, the name of the robot's first simple action: the
+    task file's references to it break and heal (cross-file diagnostics change on every keystroke)."""
+    head = doc.text.index("simpleAction")
+    at = doc.text.index("(", head)
+    for i in range(n):
+        if i % 2 == 0:
+            yield at, at, "Z"
+        else:
+            yield at, at + 1, ""
+
+
+def task_typing(doc: Doc, n: int):
+    """Keystrokes typing inside an argument string of a reference in the task file."""
+    i = doc.text.find('args=("')
+    if i == -1:
+        i = doc.text.index("):")  # any reference's end
+        at = i
+    else:
+        at = i + len('args=("')
+    for k in range(n):
+        yield at + k, at + k, "abcdefghijklmnopqrstuvwxyz"[k % 26]
+
+
+# ----------------------------------------------------------------------------- the stdio run
+
+
+async def run(args) -> dict:
+    root, files, tmp = workspace(args)
+    lines = sum(p.read_text(encoding="utf-8").count("\n") + 1 for p in files)
+    robot_files = [p for p in files if "robot " in p.read_text(encoding="utf-8")[:2000]]
+    task_file = max((p for p in files if "compositeTask" in p.read_text(encoding="utf-8")),
+                    key=lambda p: p.stat().st_size)
+    client = LanguageClient("tdl-bench", "1")
+    published: dict[str, list[tuple[float, int | None, int]]] = {}
+    waiters: list[tuple[str, int | None, asyncio.Future]] = []
+
+    @client.feature(lsp.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS)
+    def on_publish(params: lsp.PublishDiagnosticsParams) -> None:
+        now = time.perf_counter()
+        published.setdefault(params.uri, []).append((now, params.version, len(params.diagnostics)))
+        for entry in list(waiters):
+            uri, version, fut = entry
+            if (uri is None or uri == params.uri) and (version is None or version == params.version) and not fut.done():
+                fut.set_result(now)
+                waiters.remove(entry)
+
+    @client.feature(lsp.CLIENT_REGISTER_CAPABILITY)
+    def on_register(params) -> None:
+        return None
+
+    @client.feature(lsp.WINDOW_LOG_MESSAGE)
+    def on_log(params) -> None:
+        pass
+
+    def wait_for(uri: str | None, version: int | None) -> asyncio.Future:
+        fut = asyncio.get_running_loop().create_future()
+        waiters.append((uri, version, fut))
+        return fut
+
+    t_spawn = time.perf_counter()
+    await client.start_io(sys.executable, "-m", "tdl_lsp.server")
+    pid = client._server.pid
+    # Let the interpreter import before initialize is sent, so that "initialize → first diagnostics"
+    # is the server's own work. (The spawn → first diagnostics figure below includes the imports.)
+    await asyncio.sleep(args.warmup)
+    caps = lsp.ClientCapabilities(
+        workspace=lsp.WorkspaceClientCapabilities(workspace_folders=True),
+        text_document=lsp.TextDocumentClientCapabilities(
+            publish_diagnostics=lsp.PublishDiagnosticsClientCapabilities(version_support=True),
+            completion=lsp.CompletionClientCapabilities(
+                completion_item=lsp.ClientCompletionItemOptions(snippet_support=True)),
+            hover=lsp.HoverClientCapabilities(content_format=[lsp.MarkupKind.Markdown])))
+    first = wait_for(None, None)
+    t_init = time.perf_counter()
+    await client.initialize_async(lsp.InitializeParams(
+        capabilities=caps, root_uri=root.as_uri(), process_id=os.getpid(),
+        workspace_folders=[lsp.WorkspaceFolder(uri=root.as_uri(), name="bench")]))
+    t_init_done = time.perf_counter()
+    client.initialized(lsp.InitializedParams())
+    t_first = await asyncio.wait_for(first, TIMEOUT)
+    uris = {p.as_uri() for p in files}
+    while not uris <= set(published):
+        await asyncio.sleep(0.005)
+    t_all = max(published[u][0][0] for u in uris)
+    results: dict = {
+        "workspace": {"files": len(files), "lines": lines, "robot_files": len(robot_files),
+                      "task_file_lines": task_file.read_text(encoding="utf-8").count("\n") + 1},
+        "startup": {"spawn_to_first_diagnostics_s": round(t_first - t_spawn, 3),
+                    "initialize_response_s": round(t_init_done - t_init, 3),
+                    "initialize_to_first_diagnostics_s": round(t_first - t_init, 3),
+                    "initialize_to_all_diagnostics_s": round(t_all - t_init, 3)},
+        "keystroke": {},
+    }
+
+    # ----- keystrokes
+    async def keystrokes(doc: Doc, edits, label: str) -> None:
+        lat = []
+        for start, end, new in edits:
+            fut = wait_for(doc.uri, doc.version + 1)
+            t0 = time.perf_counter()
+            doc.edit(start, end, new)
+            lat.append(await asyncio.wait_for(fut, TIMEOUT) - t0)
+            await asyncio.sleep(args.gap)  # a typist's pause; the server is idle again
+        results["keystroke"][label] = summary(lat)
+
+    robot = Doc(client, robot_files[len(robot_files) // 2])
+    await asyncio.wait_for(wait_for(robot.uri, 0), TIMEOUT)
+    await keystrokes(robot, list(robot_typing(robot, args.n)), "robot file, typing in Python")
+    await keystrokes(robot, list(robot_rename(robot, args.n)), "robot file, renaming an action (cross-file)")
+    tasks = Doc(client, task_file)
+    await asyncio.wait_for(wait_for(tasks.uri, 0), TIMEOUT)
+    await keystrokes(tasks, list(task_typing(tasks, args.n)), "task file, typing in a reference")
+
+    # ----- requests
+    async def timed(label: str, make) -> None:
+        lat = []
+        for i in range(args.n):
+            t0 = time.perf_counter()
+            result = await asyncio.wait_for(make(i), TIMEOUT)
+            lat.append(time.perf_counter() - t0)
+        results.setdefault("requests", {})[label] = {**summary(lat), "result": describe(result)}
+
+    # completion on a fresh, indented line inside the last task of the task file
+    tail = tasks.text.rstrip("\n")
+    last_line = tail.split("\n")[-1]
+    indent = last_line[: len(last_line) - len(last_line.lstrip())]
+    end = len(tail)
+    tasks.edit(end, end, "\n" + indent)
+    cursor = tasks.position(end + 1 + len(indent))
+    await asyncio.wait_for(wait_for(tasks.uri, tasks.version), TIMEOUT)
+    doc_id = lsp.TextDocumentIdentifier(uri=tasks.uri)
+    await timed("completion", lambda i: client.text_document_completion_async(
+        lsp.CompletionParams(text_document=doc_id, position=cursor)))
+    # definition and hover on references spread over the task file
+    import re as _re
+    refs = [m.start(1) for m in _re.finditer(r"\n[ \t]+([A-Za-z_]\w*)\(", tasks.text)]
+    refs = [r for r in refs if not tasks.text[r:].startswith("task ")] or [0]
+    positions = [tasks.position(refs[(i * 7919) % len(refs)] + 1) for i in range(args.n)]
+    await timed("definition", lambda i: client.text_document_definition_async(
+        lsp.DefinitionParams(text_document=doc_id, position=positions[i])))
+    await timed("hover", lambda i: client.text_document_hover_async(
+        lsp.HoverParams(text_document=doc_id, position=positions[i])))
+
+    results["memory"] = memory(pid)
+    await client.shutdown_async(None)
+    client.exit(None)
+    try:
+        await asyncio.wait_for(client._server.wait(), 10)
+    except asyncio.TimeoutError:
+        client._server.kill()
+    await client.stop()
+    if tmp is not None:
+        tmp.cleanup()
+    return results
+
+
+def describe(result) -> str:
+    if result is None:
+        return "None"
+    if isinstance(result, lsp.CompletionList):
+        return f"{len(result.items)} items"
+    if isinstance(result, (list, tuple)):
+        return f"{len(result)} locations"
+    if isinstance(result, lsp.Hover):
+        return f"{len(result.contents.value)} chars"
+    return type(result).__name__
+
+
+def memory(pid: int) -> dict:
+    out = {}
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().split("\n"):
+            key, _, value = line.partition(":")
+            if key in ("VmRSS", "VmHWM"):
+                out[key + "_MB"] = round(int(value.split()[0]) / 1024, 1)
+    except OSError:
+        pass
+    return out
+
+
+# ----------------------------------------------------------------------------- in-process profile
+
+
+def profile(args) -> str:
+    """The keystroke and completion workload, in-process, through what the server calls."""
+    from tdl_core.text import Position
+    from tdl_lsp import features
+    from tdl_lsp.state import ServerState, path_to_uri
+
+    root, files, tmp = workspace(args)
+    robot_files = [p for p in files if "robot " in p.read_text(encoding="utf-8")[:2000]]
+    task_file = max((p for p in files if "compositeTask" in p.read_text(encoding="utf-8")), key=lambda p: p.stat().st_size)
+    state = ServerState()
+    t0 = time.perf_counter()
+    state.index_folder(str(root))
+    state.changed_diagnostics()
+    t_index = time.perf_counter() - t0
+    report = [f"in-process index + first check: {t_index:.3f} s"]
+
+    def keystroke(uri: str, text: str) -> None:  # what did_change + publish do
+        state.set_text(uri, text)
+        state.changed_diagnostics(force={uri})
+
+    def workload(path: Path, edits_of) -> None:
+        uri = path_to_uri(path)
+        text = path.read_text(encoding="utf-8")
+
+        class Fake:  # a Doc without a client
+            pass
+        doc = Fake()
+        doc.text = text
+        for start, end, new in edits_of(doc, args.n):
+            doc.text = doc.text[:start] + new + doc.text[end:]
+            keystroke(uri, doc.text)
+
+    pr = cProfile.Profile()
+    timings = {}
+    for label, path, edits in (("robot typing", robot_files[len(robot_files) // 2], robot_typing),
+                               ("robot rename", robot_files[len(robot_files) // 2], robot_rename),
+                               ("task typing", task_file, task_typing)):
+        original = path.read_text(encoding="utf-8")
+        t0 = time.perf_counter()
+        pr.enable()
+        workload(path, lambda d, n: list(edits(d, n)))
+        pr.disable()
+        timings[label] = (time.perf_counter() - t0) / args.n
+        state.set_text(path_to_uri(path), original)
+        state.changed_diagnostics()
+    uri = path_to_uri(task_file)
+    text = state.text(uri)
+    pos = Position(text.count("\n"), 2)
+    state.set_text(uri, text + "\n\t\t")
+    state.changed_diagnostics()
+    t0 = time.perf_counter()
+    pr.enable()
+    for _ in range(args.n):
+        features.completion(state, uri, pos)
+    pr.disable()
+    timings["completion"] = (time.perf_counter() - t0) / args.n
+    # the parts a keystroke is made of, measured alone
+    robot_uri = path_to_uri(robot_files[len(robot_files) // 2])
+    rtext = state.text(robot_uri)
+    parts = {}
+    from tdl_core.parser import parse_document
+    t0 = time.perf_counter()
+    for i in range(20):
+        parse_document(robot_uri, rtext + "#" * (i + 1))
+    parts["parse_document(one robot file)"] = (time.perf_counter() - t0) / 20
+    t0 = time.perf_counter()
+    for i in range(5):
+        parse_document(uri, text + "#" * (i + 1))
+    parts["parse_document(task file)"] = (time.perf_counter() - t0) / 5
+    t0 = time.perf_counter()
+    for i in range(20):
+        state.ws._changed()
+        state.ws.diagnostics()
+    parts["workspace re-check (index + check_workspace)"] = (time.perf_counter() - t0) / 20
+    t0 = time.perf_counter()
+    for i in range(20):
+        state.published.clear()
+        state.changed_diagnostics()
+    parts["diagnostics → LSP for every file (no re-check)"] = (time.perf_counter() - t0) / 20
+    report += [f"{k:45s} {v * 1000:8.2f} ms per keystroke/request" for k, v in timings.items()]
+    report += [f"{k:45s} {v * 1000:8.2f} ms" for k, v in parts.items()]
+    s = io.StringIO()
+    pstats.Stats(pr, stream=s).sort_stats("cumulative").print_stats(35)
+    if tmp is not None:
+        tmp.cleanup()
+    return "\n".join(report) + "\n\n" + s.getvalue()
+
+
+# ----------------------------------------------------------------------------- main
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--robots", type=int, default=50)
+    ap.add_argument("--actions", type=int, default=40)
+    ap.add_argument("--composites", type=int, default=300)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--folder", help="benchmark this folder instead of the synthetic workspace")
+    ap.add_argument("-n", type=int, default=200, help="keystrokes / requests per measurement")
+    ap.add_argument("--gap", type=float, default=0.02, help="pause between keystrokes, seconds")
+    ap.add_argument("--warmup", type=float, default=2.0, help="seconds the server may import before initialize")
+    ap.add_argument("--json", action="store_true", help="print the figures as JSON")
+    ap.add_argument("--profile", action="store_true", help="profile the workload in-process instead")
+    args = ap.parse_args(argv)
+    if args.profile:
+        print(profile(args))
+        return 0
+    results = asyncio.run(run(args))
+    checks = {
+        "keystroke_p95_ms": max(v["p95_ms"] for v in results["keystroke"].values()),
+        "completion_p95_ms": results["requests"]["completion"]["p95_ms"],
+        "initialize_first_diag_s": results["startup"]["initialize_to_first_diagnostics_s"],
+    }
+    results["targets"] = {k: {"value": v, "target": TARGETS[k], "met": v <= TARGETS[k]} for k, v in checks.items()}
+    if args.json:
+        print(json.dumps(results, indent=2))
+        return 0
+    w = results["workspace"]
+    print(f"workspace: {w['files']} files, {w['lines']} lines ({w['robot_files']} robot files, "
+          f"task file {w['task_file_lines']} lines)")
+    for k, v in results["startup"].items():
+        print(f"  {k:40s} {v:8.3f} s")
+    for label, s in results["keystroke"].items():
+        print(f"  keystroke → diagnostics, {label:45s} p50 {s['p50_ms']:7.2f} ms  p95 {s['p95_ms']:7.2f} ms  "
+              f"max {s['max_ms']:7.2f} ms  (n={s['n']})")
+    for label, s in results["requests"].items():
+        print(f"  {label:12s} p50 {s['p50_ms']:7.2f} ms  p95 {s['p95_ms']:7.2f} ms  max {s['max_ms']:7.2f} ms  "
+              f"({s['result']})")
+    print("  server memory: " + ", ".join(f"{k} {v}" for k, v in results["memory"].items()))
+    for k, t in results["targets"].items():
+        print(f"  target {k:28s} {t['value']:8.2f} ≤ {t['target']:6.2f}  {'met' if t['met'] else 'MISSED'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
