@@ -109,6 +109,24 @@ def make_workspace(folder: Path, robots: int, actions: int, composites: int) -> 
     return "bench/bench_build.py"
 
 
+def edit_one_robot(project: Path, i: int) -> bool:
+    """Add a statement at the top of the first robot file's setup: block (a one-line change)."""
+    import re
+
+    for f in sorted(project.glob("*.tdl")):
+        lines = f.read_text(encoding="utf-8").split("\n")
+        for k, ln in enumerate(lines):
+            if re.match(r"^\s*setup:\s*$", ln):
+                nxt = next((x for x in lines[k + 1:] if x.strip()), None)
+                if nxt is None:
+                    break
+                ws = nxt[: len(nxt) - len(nxt.lstrip())]
+                lines.insert(k + 1, f"{ws}_bench_edit = {i}")
+                f.write_text("\n".join(lines), encoding="utf-8")
+                return True
+    return False
+
+
 def timed(fn) -> tuple[float, object]:
     t0 = time.perf_counter()
     value = fn()
@@ -146,10 +164,9 @@ def main() -> int:
             assert not result.stats.written, result.stats.written[:5]
             noop.append(seconds)
             noop_phases.append(result.timings)
-            robot_file = project / "bot0.tdl"
-            if robot_file.exists():
-                robot_file.write_text(robot_file.read_text().replace("SPEED = ", f"SPEED = {i} + ", 1))
+            if edit_one_robot(project, i):
                 seconds, result = timed(lambda: build([str(project)], out))
+                assert result.ok
                 one.append(seconds)
                 stats["files_rewritten_after_one_change"] = len(result.stats.written)
             env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))

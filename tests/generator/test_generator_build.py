@@ -328,3 +328,13 @@ def test_example_follows_the_topic_conventions():
         assert 'node.create_publisher(Twist, "cmd_vel", 10)' in text, f
         assert 'lat: "lat"' in text and 'lng: "lng"' in text, f
         assert 'tdl.publish("lat"' in text and "rospy" not in text, f
+
+
+def test_generated_python_fits_99_columns_outside_tdl_code(built):
+    """ament_flake8's limit; the code from .tdl blocks is the author's own business."""
+    m = json.loads((built / "tdl-build.json").read_text())
+    for p in built.rglob("*.py"):
+        rel = p.relative_to(built).as_posix()
+        user = {n for seg in m["source_map"].get(rel, ()) for n in range(seg["lines"][0], seg["lines"][1] + 1)}
+        for i, line in enumerate(p.read_text().split("\n"), 1):
+            assert i in user or len(line) <= 99, f"{rel}:{i} is {len(line)} columns"
