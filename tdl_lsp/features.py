@@ -612,6 +612,11 @@ def signature_help(state: ServerState, uri: str, pos: Position) -> lsp.Signature
 def code_actions(state: ServerState, uri: str, diagnostics: list[lsp.Diagnostic]) -> list[lsp.CodeAction]:
     out: list[lsp.CodeAction] = []
     for d in diagnostics:
+        if d.code == "TDL104" and isinstance(d.data, dict):  # after("x") names no id: did you mean
+            for s in d.data.get("suggestions", []):
+                out.append(lsp.CodeAction(title=f"Change to '{s}'", kind=lsp.CodeActionKind.QuickFix,
+                                          diagnostics=[d], is_preferred=True, edit=lsp.WorkspaceEdit(
+                                              changes={uri: [lsp.TextEdit(range=d.range, new_text=f'"{s}"')]})))
         if d.code != "TDL102" or not isinstance(d.data, dict):
             continue
         for s in d.data.get("suggestions", []):

@@ -188,6 +188,23 @@ def did_change_watched(ls: TdlServer, params: lsp.DidChangeWatchedFilesParams) -
     ls.schedule()
 
 
+@server.feature(lsp.WORKSPACE_DID_CHANGE_WORKSPACE_FOLDERS)
+def did_change_folders(ls: TdlServer, params: lsp.DidChangeWorkspaceFoldersParams) -> None:
+    for folder in params.event.removed or []:
+        if folder.uri in ls.state.roots:
+            ls.state.roots.remove(folder.uri)
+        path = uri_to_path(folder.uri)
+        if path:
+            ls.state.forget_folder(path)
+    for folder in params.event.added or []:
+        if folder.uri not in ls.state.roots:
+            ls.state.roots.append(folder.uri)
+        path = uri_to_path(folder.uri)
+        if path:
+            ls.state.index_folder(path)
+    ls.schedule()
+
+
 FILE_FILTER = lsp.FileOperationRegistrationOptions(filters=[
     lsp.FileOperationFilter(pattern=lsp.FileOperationPattern(glob="**/*.tdl"))])
 

@@ -129,6 +129,7 @@ class ServerState:
     def load_from_disk(self, uri: str) -> bool:
         if uri in self.open:
             return False
+        self._pending.pop(uri, None)  # a closed document's last editor text: never parsed for nothing
         path = uri_to_path(uri)
         if path is None:
             return False
@@ -157,6 +158,19 @@ class ServerState:
                     if uri not in self.open and self.load_from_disk(uri):
                         count += 1
         return count
+
+    def forget_folder(self, folder: str) -> None:
+        """Drop the documents under a folder that left the workspace, unless an editor has them open
+        or another workspace folder still holds them."""
+        prefix = os.path.join(os.path.abspath(folder), "")
+        others = [os.path.join(os.path.abspath(p), "") for p in map(uri_to_path, self.roots) if p]
+        for uri in list(self._ws.files) + list(self._pending):
+            path = uri_to_path(uri)
+            if path is None or uri in self.open or not path.startswith(prefix):
+                continue
+            if any(path.startswith(o) for o in others):
+                continue
+            self.remove(uri)
 
     # ----- diagnostics
     def lsp_diagnostic(self, d: Diagnostic, lines: Lines) -> lsp.Diagnostic:

@@ -309,3 +309,22 @@ async def test_columns_in_the_negotiated_encoding(start_session, encoding):
 async def test_client_offering_several_encodings_gets_its_first_choice(start_session):
     s = await start_session(encodings=["utf-8", "utf-16"])
     assert s.encoding == "utf-8"
+
+
+async def test_workspace_folders_added_and_removed(session, tmp_path):
+    extra = tmp_path / "extra"
+    extra.mkdir()
+    (extra / "kicker.tdl").write_text("robot kicker:\n\tsimpleAction kikBall():\n\t\tpass\n", encoding="utf-8")
+    await session.published_for("tasks/entertain.tdl")
+    folder = lsp.WorkspaceFolder(uri=extra.as_uri(), name="extra")
+    session.client.workspace_did_change_workspace_folders(lsp.DidChangeWorkspaceFoldersParams(
+        event=lsp.WorkspaceFoldersChangeEvent(added=[folder], removed=[])))
+    assert await session.diagnostics("tasks/entertain.tdl", until=lambda ds: ds == []) == []
+    locs = await session.client.text_document_definition_async(lsp.DefinitionParams(
+        text_document=session.doc("tasks/entertain.tdl"), position=session.pos("tasks/entertain.tdl", "kikBall")))
+    assert [loc.uri for loc in locs] == [(extra / "kicker.tdl").as_uri()]
+    session.client.workspace_did_change_workspace_folders(lsp.DidChangeWorkspaceFoldersParams(
+        event=lsp.WorkspaceFoldersChangeEvent(added=[], removed=[folder])))
+    assert summary(await session.diagnostics("tasks/entertain.tdl", until=bool)) == [("TDL102", 10, 2)]
+    kicker = [p for p in session.client.published if p.uri == (extra / "kicker.tdl").as_uri()]
+    assert list(kicker[-1].diagnostics) == []  # its diagnostics were cleared when it left

@@ -103,3 +103,16 @@ async def test_client_without_markdown_or_snippets(start_session):
     result = await s.client.text_document_completion_async(lsp.CompletionParams(
         text_document=s.doc("scratch/robot.tdl"), position=lsp.Position(line=3, character=1)))
     assert result.items[0].insert_text == "simpleAction name():\n\tpass"
+
+
+async def test_quick_fix_for_an_after_that_names_no_id(session):
+    session.open(ENT)
+    v = session.replace(ENT, 'after("greeted")', 'after("greetd")')
+    diags = await session.diagnostics(ENT, version=v)
+    bad = next(d for d in diags if d.code == "TDL104")
+    actions = await session.client.text_document_code_action_async(lsp.CodeActionParams(
+        text_document=session.doc(ENT), range=bad.range, context=lsp.CodeActionContext(diagnostics=[bad])))
+    assert [a.title for a in actions] == ["Change to 'greeted'"]
+    (uri, edits), = actions[0].edit.changes.items()
+    fixed = apply_edits(session.text(ENT), list(edits))
+    assert fixed == session.path(ENT).read_text()  # back to the original, quotes and all
