@@ -177,7 +177,8 @@ async def run(args) -> dict:
         return fut
 
     t_spawn = time.perf_counter()
-    await client.start_io(sys.executable, "-m", "tdl_lsp.server")
+    cmd = args.server_cmd.split() if args.server_cmd else [sys.executable, "-m", "tdl_lsp.server"]
+    await client.start_io(*cmd)
     pid = client._server.pid
     # Let the interpreter import before initialize is sent, so that "initialize → first diagnostics"
     # is the server's own work. (The spawn → first diagnostics figure below includes the imports.)
@@ -401,6 +402,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-n", type=int, default=200, help="keystrokes / requests per measurement")
     ap.add_argument("--gap", type=float, default=0.02, help="pause between keystrokes, seconds")
     ap.add_argument("--warmup", type=float, default=2.0, help="seconds the server may import before initialize")
+    ap.add_argument("--server-cmd", help="start the server with this command instead (e.g. to profile it: "
+                                         "'python -m cProfile -o server.prof -m tdl_lsp.server')")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     ap.add_argument("--profile", action="store_true", help="profile the workload in-process instead")
     args = ap.parse_args(argv)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import functools
+import gc
 import logging
 import sys
 import time
@@ -26,6 +27,13 @@ log = logging.getLogger("tdl_lsp")
 # read first (a burst of keystrokes is then parsed and checked once), short enough to stay inside the
 # keystroke → diagnostics budget. Edits are parsed lazily (ServerState.ws), so no parse waits for it.
 DEBOUNCE_S = 0.004
+# Garbage collection: the model of a large workspace is a few hundred thousand long-lived objects, and
+# every full (generation 2) collection traverses them all (~100 ms on 20k lines): a keystroke that
+# triggers one misses its budget. They are frozen out of the collector once indexed (gc.freeze), and
+# again whenever the server has been idle for IDLE_GC_S; at most every FULL_GC_S a full collection
+# runs there, while idle, to reclaim any cyclic garbage among the frozen objects.
+IDLE_GC_S = 2.0
+FULL_GC_S = 120.0
 
 
 class TdlServer(LanguageServer):
@@ -36,6 +44,8 @@ class TdlServer(LanguageServer):
         self._pending: asyncio.TimerHandle | None = None
         self._dirty_versions: dict[str, int | None] = {}
         self.shutdown_received = False
+        self._idle: asyncio.TimerHandle | None = None
+        self._last_full_gc = time.monotonic()
         self.exit_code = 0  # 1 after an `exit` that no `shutdown` preceded; 0 too when stdin just closes
 
     # ----- diagnostics
@@ -46,6 +56,17 @@ class TdlServer(LanguageServer):
         if self._pending is not None:
             self._pending.cancel()
         self._pending = loop.call_later(delay, self.publish)
+        if self._idle is not None:
+            self._idle.cancel()
+        self._idle = loop.call_later(IDLE_GC_S, self.idle_gc)
+
+    def idle_gc(self) -> None:
+        self._idle = None
+        if time.monotonic() - self._last_full_gc > FULL_GC_S:
+            gc.unfreeze()
+            gc.collect()
+            self._last_full_gc = time.monotonic()
+        gc.freeze()
 
     def publish(self) -> None:
         self._pending = None
@@ -136,6 +157,7 @@ def initialized(ls: TdlServer, params: lsp.InitializedParams) -> None:
         if path:
             count += ls.state.index_folder(path)
     log.info("indexed %d .tdl files in %.3f s", count, time.perf_counter() - t0)
+    gc.freeze()  # the indexed model is long-lived: keep it out of every later collection
     ls.window_log_message(lsp.LogMessageParams(type=lsp.MessageType.Info,
                                                message=f"tdl-lsp: indexed {count} .tdl file(s)"))
     ws_caps = ls.client_capabilities.workspace
