@@ -103,8 +103,23 @@ def load_parameters(block: CodeBlock) -> tuple[object, str | None, tuple[int, in
         return None, str(e), (0, 0)
 
 
+@lru_cache(maxsize=4096)
+def _yaml_problem(source: str) -> tuple[str | None, tuple[int, int] | None, bool]:
+    """(error, where, whether the value is a mapping or empty) of a YAML text; cached by text, so
+    that typing elsewhere in a file does not parse its Parameters blocks again."""
+    try:
+        value = yaml.safe_load(source)
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        where = (mark.line, mark.column) if mark else (0, 0)
+        return f"{e.problem or e.context or 'invalid YAML'}", where, False
+    except yaml.YAMLError as e:
+        return str(e), (0, 0), False
+    return None, None, value is None or isinstance(value, dict)
+
+
 def check_yaml(block: CodeBlock, file: str) -> list[Diagnostic]:
-    value, error, where = load_parameters(block)
+    error, where, mapping = _yaml_problem(yaml_source(block))
     if error is not None:
         line, col = where or (0, 0)
         lines = block.dedented.split("\n")
@@ -122,7 +137,7 @@ def check_yaml(block: CodeBlock, file: str) -> list[Diagnostic]:
         else:
             col = col - len(expanded) + len(lead)
         return [diag("TDL202", f"YAML: {error}", file, _code_range(block, line, col))]
-    if value is not None and not isinstance(value, dict):
+    if not mapping:
         return [diag("TDL202", "YAML: parameters must be a mapping of names to values", file,
                      Range(Position(*block.source_position(0, 0)), block.range.end))]
     return []

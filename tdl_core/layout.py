@@ -5,6 +5,7 @@ from __future__ import annotations
 import difflib
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Iterator
 
 from lark import Token
@@ -147,8 +148,15 @@ def _could_start_item(stripped: str) -> bool:
     word = m.group()
     if word in _MEMBER_WORDS or not stripped.split("#", 1)[0].rstrip().endswith(":"):
         return False
-    # A header of another kind: an item only if its first word looks like a misspelt item keyword
-    # (`robt r:`) rather than like a member keyword with a stray character (`xsimpleAction go():`).
+    # A header of another kind (`word name...:`): an item only if its first word looks like a
+    # misspelt item keyword (`robt r:`) rather than a member keyword with a stray character
+    # (`xsimpleAction go():`).
+    rest = stripped[m.end():m.end() + 1]
+    return rest in (" ", "\t") and _misspelt_item_keyword(word)
+
+
+@lru_cache(maxsize=4096)
+def _misspelt_item_keyword(word: str) -> bool:
     item = max(_similarity(word, k) for k in ("robot", "compositeTask"))
     member = max(_similarity(word, k) for k in _MEMBER_WORDS)
     return item >= 0.6 and item > member
@@ -161,12 +169,16 @@ def _similarity(a: str, b: str) -> float:
 def split_lines(text: str) -> list[Line]:
     lines = []
     offset = 0
+    first_indent = None  # a top-level line is never more indented than the first non-blank line
     for number, raw in enumerate(text.split("\n")):
         body = raw[:-1] if raw.endswith("\r") else raw
         stripped = body.strip(" \t\f\r")
-        lines.append(Line(number, offset, offset + len(body),
-                          indent_width(leading_whitespace(body)),
-                          not stripped or stripped.startswith("#"), _could_start_item(stripped)))
+        indent = indent_width(leading_whitespace(body))
+        blank = not stripped or stripped.startswith("#")
+        if not blank and first_indent is None:
+            first_indent = indent
+        item = blank or first_indent is None or indent > first_indent or _could_start_item(stripped)
+        lines.append(Line(number, offset, offset + len(body), indent, blank, item))
         offset += len(raw) + 1
     return lines
 
@@ -240,3 +252,47 @@ def top_level(lines: list[Line]) -> list[Block]:
     if start is not None:
         result.append(Block(start, prev))
     return result
+
+
+# A line that certainly opens a code block (a subset of what TdlIndenter takes for one: the keyword
+# first and the header well formed, so the lines under it are code whatever the parser's state).
+_CODE_HEADER_RE = re.compile(
+    r"[ \t\f]*(?:setup[ \t]*:|Parameters[ \t]*:"
+    r"|simpleAction[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]*\([^()\n#\"']*\)[ \t]*:"
+    r"|rosNode[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]*\([ \t]*\)[ \t]*:)[ \t\f\r]*(?:#[^\n]*)?")
+
+
+def skeleton(text: str, lines: list[Line]) -> tuple[str, list[Line]]:
+    """`text` with every line strictly between the first and the last line of a code block replaced
+    by spaces, and its lines with those marked blank: the same length, offsets and line breaks, but
+    the parser reads two code lines per block instead of all of them (in a robot file most lines are
+    Python). The model is unchanged: a code block is cut from the original text between the lines of
+    its first and last code line, and the grammar never looks at the lines in between."""
+    blanked: list[int] = []
+    i, n = 0, len(lines)
+    while i < n:
+        ln = lines[i]
+        i += 1
+        if ln.blank:
+            continue
+        m = _CODE_HEADER_RE.match(text, ln.start, ln.end)
+        if m is None or m.end() != ln.end:
+            continue
+        run = []
+        while i < n and (lines[i].blank or lines[i].indent > ln.indent):
+            if not lines[i].blank:
+                run.append(lines[i].number)
+            i += 1
+        blanked.extend(run[1:-1])
+    if not blanked:
+        return text, lines
+    pieces, pos = [], 0
+    new_lines = list(lines)
+    for k in blanked:
+        ln = lines[k]
+        pieces.append(text[pos:ln.start])
+        pieces.append(" " * (ln.end - ln.start))
+        pos = ln.end
+        new_lines[k] = Line(ln.number, ln.start, ln.end, 0, True, True)
+    pieces.append(text[pos:])
+    return "".join(pieces), new_lines

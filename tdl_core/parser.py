@@ -34,6 +34,7 @@ def _positioned(node) -> bool:
     return not (isinstance(node, Token) and node.type in _LAYOUT_TOKENS)
 
 _lock = threading.Lock()
+_SKELETON = True  # parse code blocks' first and last lines only (layout.skeleton); False for tests
 
 
 @lru_cache(maxsize=1)
@@ -179,9 +180,12 @@ class _Builder:
 
     def __init__(self, file: str, text: str) -> None:
         self.file = file
-        self.text = text
+        self.source = text  # the document as written: the model's text and code blocks come from it
         self.index = LineIndex(text)
-        self.lines = layout.split_lines(text)
+        # What the parser reads (same length, offsets and line breaks as `source`): for the first,
+        # whole-file attempt the text with the inside of long code blocks blanked (`layout.skeleton`);
+        # when that fails, the text itself again, later with stray lines blanked.
+        self.text, self.lines = text, layout.split_lines(text)
         self.diagnostics: list[Diagnostic] = []
         self.base = 0
 
@@ -204,20 +208,22 @@ class _Builder:
         composites: list[CompositeTask] = []
         base = layout.document_base(self.lines)
         try:
-            tree, problems = _parse_fragment(self.text, "start", base)
+            # A file that parses as a whole parses the same with its code blocks' insides blanked:
+            # those lines are code wherever they are (layout.skeleton), and the model takes a block's
+            # text from the source. A file that does not is recovered from its real text.
+            text = layout.skeleton(self.text, self.lines)[0] if _SKELETON else self.text
+            tree, problems = _parse_fragment(text, "start", base)
             self._layout(problems)
             for item in tree.children:
                 self._item(item, robots, composites)
         except _Failure:
             self.diagnostics.clear()
-            source = self.text
             self._blank_stray_lines(base)
             for n, block in enumerate(layout.top_level(self.lines)):
                 if n > 0 and self.lines[block.first].indent != base:
                     self._misaligned(block)
                 self._recover_item(block, robots, composites, base if n == 0 else None)
-            self.text = source
-        return Document(self.file, self.text, tuple(robots), tuple(composites), tuple(self.diagnostics))
+        return Document(self.file, self.source, tuple(robots), tuple(composites), tuple(self.diagnostics))
 
     def _blank_stray_lines(self, base: int) -> None:
         """Lines at the top level that start no item (`layout.Line.item` false) get their own
@@ -493,7 +499,7 @@ class _Builder:
         last = self.index.position(self.base + lines[-1].start_pos).line
         start = self.index.line_starts[first]
         end = self.index.line_end(last)
-        raw = self.text[start:end]
+        raw = self.text[start:end]  # the source, less any stray line blanked by the recovery
         dedented, stripped = dedent(raw)
         return CodeBlock(language, raw, dedented, self.index.range(start, end), first, stripped)
 

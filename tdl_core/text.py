@@ -84,6 +84,8 @@ class LineIndex:
 
 def indent_width(whitespace: str) -> int:
     """Visual width of leading whitespace, a tab advancing to the next multiple of TAB_WIDTH."""
+    if "\t" not in whitespace:
+        return whitespace.count(" ")
     width = 0
     for ch in whitespace:
         if ch == "\t":

@@ -214,3 +214,24 @@ def test_edits_in_one_block_never_hide_diagnostics_of_others(edits):
     assert ("TDL001", 160 + shift, 33) in found
     assert ("TDL203", 345 + shift, 35) in found
     assert ("TDL202", 355 + shift, 22) in found
+
+
+@SETTINGS
+@given(which=st.integers(min_value=0, max_value=len(SOURCES) - 1), edits=st.lists(char_edit, min_size=0, max_size=4))
+def test_blanking_code_blocks_changes_nothing(which, edits):
+    """The parser's fast path (a whole-file parse that skips the inside of code blocks) gives exactly
+    the model and diagnostics of a parse that reads every line, on real files and edits of them."""
+    from tdl_core import parser as tdl_parser
+
+    name, text = SOURCES[which]
+    for kind, pos, length, chars in edits:
+        pos = pos % (len(text) + 1)
+        text = text[:pos] + chars + text[pos + (length if kind == "delete" else 0):]
+    fast = parse_document(name, text)
+    tdl_parser._SKELETON = False
+    try:
+        slow = parse_document(name, text)
+    finally:
+        tdl_parser._SKELETON = True
+    assert fast.robots == slow.robots and fast.composite_tasks == slow.composite_tasks
+    assert fast.diagnostics == slow.diagnostics

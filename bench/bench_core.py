@@ -1,0 +1,227 @@
+"""Benchmark of the language core (tdl_core) on the synthetic workspace of bench/synthetic.py.
+
+    .venv/bin/python bench/bench_core.py [--robots 50] [--actions 40] [--composites 300] [--repeat 3]
+                                         [--edits 200] [--profile] [--json]
+
+Prints, in one process:
+  grammar      building the LALR parser from tdl.lark (once per process)
+  cold         parse + check of the whole workspace into a fresh Workspace with every cache emptied,
+               and the lines per second that makes; then its parts (parse_document of every file,
+               per-document checks, cross-file checks)
+  compile()    CPython's compile() of the same embedded Python (each simple action wrapped in a def,
+               as the generator does) and ast.parse of it, and the ratio of `cold` to each
+  reparse      parse_document of one robot file (~400 lines) from scratch, and of tasks.tdl
+  keystroke    one character typed in a robot file or in tasks.tdl, then the diagnostics of that
+               file, as an editor would ask (Workspace.set_document + diagnostics): p50, p95, max
+With --profile, cProfile of one cold parse + check (top functions by own time and by cumulative).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import gc
+import io
+import json
+import pstats
+import random
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+
+import synthetic  # noqa: E402
+
+from tdl_core import Workspace, checks, parse_document  # noqa: E402
+from tdl_core import parser as tdl_parser  # noqa: E402
+from tdl_core.checks import all_code_blocks  # noqa: E402
+
+
+def clear_caches() -> None:
+    """Empty every cache the core keeps between calls, so that a run is cold."""
+    for module in (checks, tdl_parser):
+        for value in vars(module).values():
+            clear = getattr(value, "cache_clear", None)
+            if clear is not None and value is not tdl_parser._parser:
+                clear()
+
+
+def timed(fn, repeat: int) -> list[float]:
+    out = []
+    for _ in range(repeat):
+        gc.collect()
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def cold_check(texts: dict[str, str]) -> Workspace:
+    clear_caches()
+    ws = Workspace()
+    for name, text in texts.items():
+        ws.set_document(name, text)
+    ws.all_diagnostics()
+    return ws
+
+
+def percentile(values: list[float], p: float) -> float:
+    values = sorted(values)
+    k = max(0, min(len(values) - 1, round(p / 100 * (len(values) - 1))))
+    return values[k]
+
+
+def python_sources(texts: dict[str, str]) -> list[str]:
+    """The embedded Python as CPython would compile it: simple actions as function bodies."""
+    out = []
+    for name, text in texts.items():
+        doc = parse_document(name, text)
+        for robot in doc.robots:
+            if robot.setup:
+                out.append(robot.setup.dedented)
+            for a in robot.simple_actions:
+                body = "\n".join("    " + ln if ln else "" for ln in a.code.dedented.split("\n"))
+                out.append(f"def {a.name}({', '.join(p.name for p in a.parameters)}):\n{body}\n")
+            for n in robot.ros_nodes:
+                if n.code:
+                    out.append(n.code.dedented)
+    return out
+
+
+def keystrokes(ws: Workspace, name: str, text: str, edits: int, rng: random.Random) -> list[float]:
+    """Type one character at a random place of a non-blank line, check, and undo; time each check."""
+    lines = text.split("\n")
+    starts, offset = [], 0
+    for ln in lines:
+        if ln.strip():
+            starts.append((offset + len(ln) - len(ln.lstrip()), offset + len(ln)))
+        offset += len(ln) + 1
+    times = []
+    for _ in range(edits):
+        lo, hi = rng.choice(starts)
+        pos = rng.randint(lo, hi)
+        edited = text[:pos] + rng.choice("abcxyz_(),:= 1") + text[pos:]
+        t0 = time.perf_counter()
+        ws.set_document(name, edited)
+        ws.diagnostics(name)
+        times.append(time.perf_counter() - t0)
+        ws.set_document(name, text)
+        ws.diagnostics(name)
+    return times
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--robots", type=int, default=50)
+    ap.add_argument("--actions", type=int, default=40)
+    ap.add_argument("--composites", type=int, default=300)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--edits", type=int, default=200)
+    ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    args = ap.parse_args(argv)
+
+    results: dict[str, float] = {}
+    t0 = time.perf_counter()
+    tdl_parser._parser()
+    results["grammar_s"] = time.perf_counter() - t0
+
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = synthetic.make_workspace(tmp, args.robots, args.actions, args.composites, args.seed)
+        texts = {p.name: p.read_text(encoding="utf-8") for p in paths}
+    total_lines = sum(t.count("\n") for t in texts.values())
+    results["files"] = len(texts)
+    results["lines"] = total_lines
+
+    cold = timed(lambda: cold_check(texts), args.repeat)
+    ws = cold_check(texts)
+    diags = ws.all_diagnostics()
+    results["cold_s"] = min(cold)
+    results["cold_median_s"] = statistics.median(cold)
+    results["lines_per_s"] = total_lines / min(cold)
+    results["errors"] = sum(1 for d in diags if d.is_error)
+
+    def parse_all():
+        clear_caches()
+        return [parse_document(n, t) for n, t in texts.items()]
+
+    results["parse_s"] = min(timed(parse_all, args.repeat))
+    docs = parse_all()
+
+    def check_docs():
+        clear_caches()
+        for d in docs:
+            checks.check_document(d)
+
+    results["check_documents_s"] = min(timed(check_docs, args.repeat))
+    results["check_workspace_s"] = min(timed(lambda: checks.check_workspace(ws), args.repeat))
+
+    sources = python_sources(texts)
+    results["python_blocks"] = len(sources)
+    results["python_lines"] = sum(s.count("\n") + 1 for s in sources)
+    results["compile_s"] = min(timed(lambda: [compile(s, "<tdl>", "exec") for s in sources], args.repeat))
+    import ast
+    results["ast_parse_s"] = min(timed(lambda: [ast.parse(s) for s in sources], args.repeat))
+    results["ratio_to_compile"] = results["cold_s"] / results["compile_s"]
+    results["ratio_to_ast_parse"] = results["cold_s"] / results["ast_parse_s"]
+
+    robot_name = sorted(n for n in texts if n.startswith("robot"))[0]
+    robot_text = texts[robot_name]
+    results["robot_file_lines"] = robot_text.count("\n")
+    reparse = timed(lambda: parse_document(robot_name, robot_text), 20)
+    results["reparse_robot_ms_median"] = statistics.median(reparse) * 1000
+    results["reparse_tasks_ms_median"] = statistics.median(timed(lambda: parse_document("tasks.tdl", texts["tasks.tdl"]),
+                                                                 5)) * 1000
+
+    rng = random.Random(args.seed)
+    for label, name in (("robot", robot_name), ("tasks", "tasks.tdl")):
+        times = keystrokes(ws, name, texts[name], args.edits, rng)
+        results[f"keystroke_{label}_p50_ms"] = percentile(times, 50) * 1000
+        results[f"keystroke_{label}_p95_ms"] = percentile(times, 95) * 1000
+        results[f"keystroke_{label}_max_ms"] = max(times) * 1000
+
+    if args.json:
+        print(json.dumps(results, indent=2))
+    else:
+        r = results
+        print(f"workspace      {r['files']} files, {r['lines']} lines ({args.robots} robots x {args.actions} actions, "
+              f"{args.composites} composite tasks); {r['errors']} errors")
+        print(f"grammar        {r['grammar_s'] * 1000:8.1f} ms   (LALR tables from tdl.lark, once per process)")
+        print(f"cold           {r['cold_s'] * 1000:8.1f} ms   parse + check, {r['lines_per_s']:,.0f} lines/s "
+              f"(median {r['cold_median_s'] * 1000:.1f} ms of {args.repeat})")
+        print(f"  parse        {r['parse_s'] * 1000:8.1f} ms   parse_document of every file")
+        print(f"  check docs   {r['check_documents_s'] * 1000:8.1f} ms   Python (ast.parse), YAML, ROS names, duplicates")
+        print(f"  check ws     {r['check_workspace_s'] * 1000:8.1f} ms   cross-file checks")
+        print(f"compile()      {r['compile_s'] * 1000:8.1f} ms   CPython compile() of the {r['python_blocks']} Python "
+              f"blocks ({r['python_lines']} lines); cold / compile() = {r['ratio_to_compile']:.1f}x")
+        print(f"ast.parse      {r['ast_parse_s'] * 1000:8.1f} ms   cold / ast.parse = {r['ratio_to_ast_parse']:.1f}x")
+        print(f"reparse        {r['reparse_robot_ms_median']:8.1f} ms   parse_document of {robot_name} "
+              f"({r['robot_file_lines']} lines), median")
+        print(f"               {r['reparse_tasks_ms_median']:8.1f} ms   parse_document of tasks.tdl "
+              f"({texts['tasks.tdl'].count(chr(10))} lines), median")
+        for label in ("robot", "tasks"):
+            print(f"keystroke      {r[f'keystroke_{label}_p50_ms']:8.1f} ms   p50; p95 {r[f'keystroke_{label}_p95_ms']:.1f} ms, "
+                  f"max {r[f'keystroke_{label}_max_ms']:.1f} ms: one character typed in "
+                  f"{robot_name if label == 'robot' else 'tasks.tdl'}, then its diagnostics ({args.edits} edits)")
+
+    if args.profile:
+        prof = cProfile.Profile()
+        prof.enable()
+        cold_check(texts)
+        prof.disable()
+        for key in ("tottime", "cumulative"):
+            buf = io.StringIO()
+            pstats.Stats(prof, stream=buf).sort_stats(key).print_stats(25)
+            print(f"\n--- cProfile of one cold parse + check, by {key} ---")
+            print("\n".join(buf.getvalue().splitlines()[4:40]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
