@@ -12,7 +12,8 @@ Prints, in one process:
                as the generator does) and ast.parse of it, and the ratio of `cold` to each
   reparse      parse_document of one robot file (~400 lines) from scratch, and of tasks.tdl
   keystroke    one character typed in a robot file or in tasks.tdl, then the diagnostics of that
-               file, as an editor would ask (Workspace.set_document + diagnostics): p50, p95, max
+               file, as an editor would ask (Workspace.set_document + diagnostics): p50, p95, max;
+               the loaded workspace is gc.freeze()d first, as the language server does
 With --profile, cProfile of one cold parse + check (top functions by own time and by cumulative).
 """
 
@@ -165,9 +166,18 @@ def main(argv: list[str] | None = None) -> int:
     sources = python_sources(texts)
     results["python_blocks"] = len(sources)
     results["python_lines"] = sum(s.count("\n") + 1 for s in sources)
-    results["compile_s"] = min(timed(lambda: [compile(s, "<tdl>", "exec") for s in sources], args.repeat))
     import ast
-    results["ast_parse_s"] = min(timed(lambda: [ast.parse(s) for s in sources], args.repeat))
+
+    def compile_all():
+        for src in sources:
+            compile(src, "<tdl>", "exec")  # results dropped at once, as the checks drop theirs
+
+    def ast_all():
+        for src in sources:
+            ast.parse(src)
+
+    results["compile_s"] = min(timed(compile_all, args.repeat))
+    results["ast_parse_s"] = min(timed(ast_all, args.repeat))
     results["ratio_to_compile"] = results["cold_s"] / results["compile_s"]
     results["ratio_to_ast_parse"] = results["cold_s"] / results["ast_parse_s"]
 
@@ -180,6 +190,10 @@ def main(argv: list[str] | None = None) -> int:
                                                                  5)) * 1000
 
     rng = random.Random(args.seed)
+    # As the language server does: the loaded model is moved out of the collector's reach, so that
+    # a keystroke does not pay for a full collection over the whole workspace.
+    gc.collect()
+    gc.freeze()
     for label, name in (("robot", robot_name), ("tasks", "tasks.tdl")):
         times = keystrokes(ws, name, texts[name], args.edits, rng)
         results[f"keystroke_{label}_p50_ms"] = percentile(times, 50) * 1000

@@ -61,10 +61,10 @@ def _body(name: str, params: tuple[str, ...], rng: random.Random) -> list[str]:
         lines = [
             f"rospy.loginfo('{name}: start %s', {first})",
             "twist = Twist()",
-            f"twist.linear.x = float({first}) * SPEED_SCALE" if params else "twist.linear.x = 0.2",
-            "for _ in range(20):",
+            f"twist.linear.x = float({first}) * SPEED_SCALE" if params else f"twist.linear.x = 0.{rng.randint(1, 9)}",
+            f"for _ in range({rng.randint(5, 60)}):",
             "    cmd_pub.publish(twist)",
-            "    time.sleep(0.1)",
+            f"    time.sleep({rng.choice([0.05, 0.1, 0.2, 0.25])})",
             "cmd_pub.publish(Twist())",
         ]
     elif kind == 1:
@@ -74,13 +74,13 @@ def _body(name: str, params: tuple[str, ...], rng: random.Random) -> list[str]:
             f"goal.target_pose.pose.position.x = float({p[-1]})" if params else "goal.target_pose.pose.position.x = 0.0",
             f"goal.target_pose.pose.position.y = float({first})" if params else "goal.target_pose.pose.position.y = 0.0",
             "client.send_goal(goal)",
-            "if not client.wait_for_result(rospy.Duration(60.0)):",
+            f"if not client.wait_for_result(rospy.Duration({rng.randint(10, 120)}.0)):",
             "    raise RuntimeError('goal not reached: %s' % client.get_state())",
         ]
     elif kind == 2:
         lines = [
             "readings = []",
-            "while len(readings) < 5:",
+            f"while len(readings) < {rng.randint(3, 12)}:",
             "    msg = rospy.wait_for_message('scan', LaserScan, timeout=TIMEOUT)",
             "    valid = [r for r in msg.ranges if msg.range_min < r < msg.range_max]",
             "    if valid:",
@@ -90,7 +90,7 @@ def _body(name: str, params: tuple[str, ...], rng: random.Random) -> list[str]:
     elif kind == 3:
         lines = [
             "try:",
-            f"    servo.set_angle(int({first}))" if params else "    servo.set_angle(90)",
+            f"    servo.set_angle(int({first}))" if params else f"    servo.set_angle({rng.randint(0, 180)})",
             "except (IOError, ValueError) as exc:",
             f"    rospy.logwarn('{name} failed: %s', exc)",
             "    return False",
@@ -104,10 +104,10 @@ def _body(name: str, params: tuple[str, ...], rng: random.Random) -> list[str]:
         ]
     else:
         lines = [
-            "angle = math.radians(float(%s))" % (first if params else "90"),
+            "angle = math.radians(float(%s))" % (first if params else rng.randint(10, 350)),
             "twist = Twist()",
-            "twist.angular.z = 0.5 if angle > 0 else -0.5",
-            "for step in range(int(abs(angle) / 0.05)):",
+            f"twist.angular.z = 0.{rng.randint(1, 9)} if angle > 0 else -0.{rng.randint(1, 9)}",
+            f"for step in range(int(abs(angle) / 0.0{rng.randint(1, 9)})):",
             "    cmd_pub.publish(twist)",
         ]
     if rng.random() < 0.15:
