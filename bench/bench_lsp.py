@@ -12,9 +12,10 @@ diagnostics, UTF-16, as VS Code without pull or Neovim 0.7..0.9 would). Measured
                                the server has had time to import): the server's own start-up work
   initialize → all diag.       until every file of the workspace has been published once
   keystroke → diagnostics      one incremental didChange, until publishDiagnostics for that version
-                               (the server's 10 ms debounce included), p50/p95, for typing in a robot
+                               (the server's 4 ms debounce included), p50/p95, for typing in a robot
                                file's Python, renaming a robot's action (cross-file effects) and typing
-                               in the task file
+                               in the task file; and bursts of 10 didChange sent at once, until the
+                               diagnostics of the last (not part of the target: shows coalescing)
   completion, definition,      request → response, p50/p95
   hover
   server memory                VmRSS and VmHWM of the server process, from /proc
@@ -33,6 +34,7 @@ import io
 import json
 import os
 import pstats
+import shlex
 import sys
 import tempfile
 import time
@@ -177,7 +179,7 @@ async def run(args) -> dict:
         return fut
 
     t_spawn = time.perf_counter()
-    cmd = args.server_cmd.split() if args.server_cmd else [sys.executable, "-m", "tdl_lsp.server"]
+    cmd = shlex.split(args.server_cmd) if args.server_cmd else [sys.executable, "-m", "tdl_lsp.server"]
     await client.start_io(*cmd)
     pid = client._server.pid
     # Let the interpreter import before initialize is sent, so that "initialize → first diagnostics"
@@ -230,6 +232,20 @@ async def run(args) -> dict:
     tasks = Doc(client, task_file)
     await asyncio.wait_for(wait_for(tasks.uri, 0), TIMEOUT)
     await keystrokes(tasks, list(task_typing(tasks, args.n)), "task file, typing in a reference")
+
+    # bursts: 10 keystrokes sent at once (a fast typist, a paste replayed, multi-cursor edits), until
+    # the diagnostics of the last one; a server that parsed each keystroke would take 10× as long
+    base = robot.text.index("#", robot.text.index("simpleAction"))  # the comment typed above
+    lat = []
+    for b in range(max(args.n // 10, 1)):
+        t0 = time.perf_counter()
+        for k in range(10):
+            at = base + 1 + b * 10 + k
+            robot.edit(at, at, "abcdefghij"[k])
+        fut = wait_for(robot.uri, robot.version)
+        lat.append(await asyncio.wait_for(fut, TIMEOUT) - t0)
+        await asyncio.sleep(args.gap)
+    results["keystroke"]["robot file, bursts of 10 keystrokes (to the last one's)"] = summary(lat)
 
     # ----- requests
     async def timed(label: str, make) -> None:
@@ -412,7 +428,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     results = asyncio.run(run(args))
     checks = {
-        "keystroke_p95_ms": max(v["p95_ms"] for v in results["keystroke"].values()),
+        "keystroke_p95_ms": max(v["p95_ms"] for k, v in results["keystroke"].items() if "bursts" not in k),
         "completion_p95_ms": results["requests"]["completion"]["p95_ms"],
         "initialize_first_diag_s": results["startup"]["initialize_to_first_diagnostics_s"],
     }

@@ -28,10 +28,12 @@ log = logging.getLogger("tdl_lsp")
 # keystroke → diagnostics budget. Edits are parsed lazily (ServerState.ws), so no parse waits for it.
 DEBOUNCE_S = 0.004
 # Garbage collection: the model of a large workspace is a few hundred thousand long-lived objects, and
-# every full (generation 2) collection traverses them all (~100 ms on 20k lines): a keystroke that
-# triggers one misses its budget. They are frozen out of the collector once indexed (gc.freeze), and
-# again whenever the server has been idle for IDLE_GC_S; at most every FULL_GC_S a full collection
-# runs there, while idle, to reclaim any cyclic garbage among the frozen objects.
+# every full (generation 2) collection traverses all of them (~100 ms on 20k lines): a keystroke that
+# triggers one misses its budget. So whatever survives a publish (the new model, index, check results)
+# is frozen out of the collector (gc.freeze: cheap), and only objects made by the next edit are ever
+# traversed. Acyclic garbage is freed by reference counting as usual; to reclaim any cyclic garbage
+# that got frozen, a full collection runs when the server has been idle for IDLE_GC_S, at most every
+# FULL_GC_S.
 IDLE_GC_S = 2.0
 FULL_GC_S = 120.0
 
@@ -65,8 +67,8 @@ class TdlServer(LanguageServer):
         if time.monotonic() - self._last_full_gc > FULL_GC_S:
             gc.unfreeze()
             gc.collect()
+            gc.freeze()
             self._last_full_gc = time.monotonic()
-        gc.freeze()
 
     def publish(self) -> None:
         self._pending = None
@@ -84,6 +86,7 @@ class TdlServer(LanguageServer):
                     lsp.PublishDiagnosticsParams(uri=uri, diagnostics=diags, version=dirty.get(uri)))
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
+        gc.freeze()  # what survived this edit is long-lived: keep it out of later collections
 
     def _refresh_supported(self) -> bool:
         caps = self.client_capabilities.workspace
