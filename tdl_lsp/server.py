@@ -19,7 +19,7 @@ from lsprotocol import types as lsp
 from pygls.lsp.server import LanguageServer
 
 from . import features
-from .state import ServerState, path_to_uri, uri_to_path
+from .state import ServerState, uri_to_path
 
 log = logging.getLogger("tdl_lsp")
 

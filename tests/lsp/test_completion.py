@@ -8,7 +8,7 @@ import itertools
 import pytest
 from lsprotocol import types as lsp
 
-from conftest import units
+from lsp_helpers import units
 
 pytestmark = pytest.mark.asyncio(loop_scope="module")
 

@@ -8,7 +8,7 @@ import asyncio
 import pytest
 from lsprotocol import types as lsp
 
-from conftest import summary, units
+from lsp_helpers import summary, units
 
 # The fixture workspace as it is on disk: one unknown action, one unused action.
 BASELINE = {

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from lsprotocol import types as lsp
 
-from conftest import apply_edits, summary
+from lsp_helpers import apply_edits, summary
 from tdl_core import Workspace
 
 PLAY, ENT, TEAM = "tasks/play.tdl", "tasks/entertain.tdl", "robots/team.tdl"

@@ -10,7 +10,7 @@ import time
 
 from lsprotocol import types as lsp
 
-from conftest import FIXTURE_WS, SERVER_CMD
+from lsp_helpers import FIXTURE_WS, SERVER_CMD
 
 EXIT_WITHIN = 5.0  # seconds
 

@@ -8,7 +8,7 @@ import pytest
 from lsprotocol import types as lsp
 from pygls.exceptions import JsonRpcException
 
-from conftest import WORKSPACE_FILES, apply_edits
+from lsp_helpers import WORKSPACE_FILES, apply_edits
 from tdl_core import Workspace
 
 pytestmark = pytest.mark.asyncio(loop_scope="module")

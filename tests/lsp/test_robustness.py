@@ -11,7 +11,7 @@ import pygls.exceptions
 import pytest
 from lsprotocol import types as lsp
 
-from conftest import FIXTURE_WS
+from lsp_helpers import FIXTURE_WS
 
 PLAY = "tasks/play.tdl"
 SEED_LINES = [ln for p in sorted(FIXTURE_WS.rglob("*.tdl")) for ln in p.read_text(encoding="utf-8").split("\n")]
