@@ -51,6 +51,8 @@ def python_syntax_error(source: str) -> tuple[str, int, int, int | None, int | N
             warnings.simplefilter("ignore")  # invalid escape sequences etc. are Python's business
             ast.parse(source)
     except SyntaxError as e:
+        if e.lineno is None and "\0" in source:  # "cannot contain null bytes": point at the first one
+            return _null_byte(str(e.msg or e), source)
         line = (e.lineno or 1) - 1
         end_line = (e.end_lineno - 1) if e.end_lineno else None
         end_col = (e.end_offset - 1) if e.end_offset and e.end_offset > 0 else None
@@ -64,9 +66,18 @@ def python_syntax_error(source: str) -> tuple[str, int, int, int | None, int | N
                 col = len(text) - len(text.lstrip(" \t\f"))
                 end_line, end_col = line, len(text.rstrip())
         return (e.msg or "invalid syntax", line, col, end_line, end_col)
-    except (ValueError, RecursionError, MemoryError) as e:  # e.g. null bytes, absurd nesting
+    except (ValueError, RecursionError, MemoryError) as e:  # e.g. null bytes (older Pythons), absurd nesting
+        if "\0" in source:
+            return _null_byte(str(e), source)
         return (str(e), 0, 0, None, None)
     return None
+
+
+def _null_byte(message: str, source: str) -> tuple[str, int, int, int, int]:
+    nul = source.find("\0")
+    line = source.count("\n", 0, nul)
+    col = nul - (source.rfind("\n", 0, nul) + 1)
+    return (message, line, col, line, col + 1)
 
 
 def check_python(block: CodeBlock, file: str) -> list[Diagnostic]:
@@ -152,7 +163,7 @@ def topic_name_problem(name: str) -> str | None:
     """Why `name` is not a valid ROS 2 topic name (design.ros2.org/articles/topic_and_service_names)."""
     if not name:
         return "must not be empty"
-    if name.endswith("/") and name != "/":
+    if name.endswith("/"):  # "/" too: that is a namespace, not a topic
         return "must not end with '/'"
     if "//" in name:
         return "must not contain '//'"

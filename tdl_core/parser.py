@@ -20,7 +20,7 @@ from . import layout
 from .diagnostics import Diagnostic, diag
 from .model import (ActionRef, CodeBlock, CompositeTask, Document, Parameter, PublishedTopic, Robot,
                     RosNode, SimpleAction, Task)
-from .text import LineIndex, Range, indent_width, leading_whitespace
+from .text import LineIndex, Position, Range, indent_width, leading_whitespace
 
 START_SYMBOLS = ["start", "robot_head_line", "robot_member", "published_head_line", "topic",
                  "composite_head_line", "task", "task_head_line", "action_ref"]
@@ -190,17 +190,31 @@ class _Builder:
         self.base = 0
 
     # ----- positions
+    @property
+    def base(self) -> int:
+        """Offset in the document of the fragment being parsed (fragments start at a line start)."""
+        return self._base
+
+    @base.setter
+    def base(self, offset: int) -> None:
+        self._base = offset
+        self._base_line = self.index.position(offset).line
+
     def rng(self, start: int, end: int) -> Range:
         return self.index.range(self.base + start, self.base + end)
 
     def tok_range(self, tok: Token) -> Range:
-        return self.rng(tok.start_pos, tok.end_pos)
+        # lark counts lines and columns (1-based, in code points, the end exclusive) from the start
+        # of the fragment, which starts a line: no search in the line index is needed.
+        line = self._base_line - 1
+        return Range(Position(line + tok.line, tok.column - 1), Position(line + tok.end_line, tok.end_column - 1))
 
     def tree_range(self, tree: Tree) -> Range:
         meta = tree.meta
         if getattr(meta, "empty", True):
             return self.rng(0, 0)
-        return self.rng(meta.start_pos, meta.end_pos)
+        line = self._base_line - 1
+        return Range(Position(line + meta.line, meta.column - 1), Position(line + meta.end_line, meta.end_column - 1))
 
     # ----- parsing with recovery
     def parse(self) -> Document:
@@ -226,11 +240,12 @@ class _Builder:
         return Document(self.file, self.source, tuple(robots), tuple(composites), tuple(self.diagnostics))
 
     def _blank_stray_lines(self, base: int) -> None:
-        """Lines at the top level that start no item (`layout.Line.item` false) get their own
-        diagnostic. A member's or task's header there stays in the block above (as a misplaced child);
-        any other stray text (typed at column 0 inside a robot, say) is then read as a blank line, so
-        that the block around it is recovered as if it were not there. The text keeps its length and
-        line breaks: every offset and position stays the same."""
+        """Lines at the top level that start no item (`layout.Line.item` false). One that looks like
+        a header (it ends with ':': a member's header at column 0, or one with a stray character
+        before it) stays in the block above as a misplaced child, with its body: its own parse
+        reports it. Any other stray text (typed at column 0 inside a robot, say) gets its diagnostic
+        here and is then read as a blank line, so that the block around it is recovered as if it
+        were not there. The text keeps its length and line breaks: every offset stays the same."""
         first = next((ln.number for ln in self.lines if not ln.blank), None)
         stray = [ln for ln in self.lines
                  if not ln.blank and not ln.item and ln.indent <= base and ln.number != first]
@@ -246,6 +261,8 @@ class _Builder:
                     "TDL002", f"'{word.group()}' must be indented under the header of the block it belongs to",
                     self.file, self._line_range(ln.number)))
                 continue
+            if body.split("#", 1)[0].rstrip().endswith(":"):
+                continue  # a header with something wrong in it: recovered (and reported) as a child
             if self._try(layout.Block(ln.number, ln.number), "start", ln.indent) is not None:
                 self.diagnostics.append(diag("TDL001", "unexpected text at the top level; expected "
                                              "'compositeTask', 'robot'", self.file, self._line_range(ln.number)))

@@ -181,9 +181,10 @@ def test_the_invariants_can_fail():
 
 BROKEN_YOUBOT = HERE / "data" / "projects" / "thesis_broken" / "youbot.tdl"
 # Typing `robot ` at the start of a line really starts a new robot, which then owns the members below
-# it: that restructures the file rather than breaking one block, so this test leaves it out.
+# it, and a `#` before a header comments it out, so that its body joins the block above (as in
+# Python): both restructure the file rather than break one block, so this test leaves them out.
 local_edit = st.tuples(st.sampled_from(["insert", "delete", "replace"]), st.integers(min_value=0),
-                       st.integers(min_value=1, max_value=8), ALPHABET.filter(lambda c: c != "robot "))
+                       st.integers(min_value=1, max_value=8), ALPHABET.filter(lambda c: c not in ("robot ", "#")))
 
 
 @SETTINGS
