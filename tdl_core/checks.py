@@ -276,6 +276,12 @@ def check_workspace(ws: "Workspace") -> list[Diagnostic]:
 
 
 def check_composite(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:
+    """Every check of one composite task (structure first, then its references to the robots)."""
+    return check_composite_structure(ct) + check_composite_references(ws, ct)
+
+
+def check_composite_structure(ct: CompositeTask) -> list[Diagnostic]:
+    """TDL104/105/106/109: what a composite task says about itself; no robot is involved."""
     out: list[Diagnostic] = []
     f = ct.file
     ids: dict[str, object] = {}
@@ -286,10 +292,27 @@ def check_composite(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:
                                 ref.id_range, related=(Related(f, ids[ref.id].id_range, "first use"),)))
             else:
                 ids[ref.id] = ref
-    names = ws.action_names()
+    for _, ref in ct.refs():
+        for after, rng in zip(ref.after, ref.after_ranges):
+            if after not in ids:
+                close = difflib.get_close_matches(after, list(ids), n=3, cutoff=0.5)
+                hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+                out.append(diag("TDL104", f"after({after!r}) names no id in composite task {ct.name!r}{hint}",
+                                f, rng, data={"suggestions": close}))
+    out.extend(_check_sync(ct))
+    out.extend(_check_cycles(ct))
+    return out
+
+
+def check_composite_references(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:
+    """TDL102/103/107/108: whether the robots of the workspace can perform the composite task."""
+    out: list[Diagnostic] = []
+    f = ct.file
+    names = None
     for task, ref in ct.refs():
         impls = ws.implementations(ref.name)
         if not impls:
+            names = ws.action_names() if names is None else names
             close = difflib.get_close_matches(ref.name, names, n=3, cutoff=0.6)
             hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
             out.append(diag("TDL102", f"no robot implements simple action {ref.name!r}{hint}", f, ref.name_range,
@@ -300,14 +323,6 @@ def check_composite(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:
             out.append(diag("TDL103", f"{ref.name!r} is given {ref.argument_count} argument(s), but every "
                                       f"implementation takes another number: {', '.join(sigs)}",
                             f, ref.args_range or ref.name_range))
-        for after, rng in zip(ref.after, ref.after_ranges):
-            if after not in ids:
-                close = difflib.get_close_matches(after, list(ids), n=3, cutoff=0.5)
-                hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
-                out.append(diag("TDL104", f"after({after!r}) names no id in composite task {ct.name!r}{hint}",
-                                f, rng, data={"suggestions": close}))
-    out.extend(_check_sync(ct))
-    out.extend(_check_cycles(ct))
     out.extend(_check_allocatable(ws, ct))
     return out
 

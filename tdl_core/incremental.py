@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
-from collections import OrderedDict
 
 from . import layout
 from .diagnostics import Diagnostic, Related
@@ -47,11 +46,11 @@ class _Entry:
 
 
 class IncrementalParser:
-    """Parses documents block by block with a cache shared by all documents (bounded, LRU)."""
+    """Parses documents block by block, caching each file's blocks of its latest version only (so the
+    cache never holds more than the workspace itself)."""
 
-    def __init__(self, max_blocks: int = 20000) -> None:
-        self._cache: OrderedDict[tuple[str, str], _Entry] = OrderedDict()
-        self.max_blocks = max_blocks
+    def __init__(self) -> None:
+        self._files: dict[str, dict[str, _Entry]] = {}
         self.hits = 0
         self.misses = 0
 
@@ -65,33 +64,35 @@ class IncrementalParser:
             start = lines[block.first].start
             # A block's text runs to the start of the next one: blank lines and comments travel with it.
             end = lines[blocks[i + 1].first].start if i + 1 < len(blocks) else len(text)
-            spans.append((block.first, (file, text[start:end])))
-        missing = sum(1 for _, key in spans if key not in self._cache)
+            spans.append((block.first, text[start:end]))
+        cache = self._files.get(file, {})
+        fresh: dict[str, _Entry] = {}
+        self._files[file] = fresh
+        missing = sum(1 for _, key in spans if key not in cache)
         base = lines[blocks[0].first].indent
         misaligned = any(lines[b.first].indent != base for b in blocks[1:])  # reported file-wide
         if misaligned or missing > max(2, len(spans) // 5):
-            return self._parse_whole(file, text, spans)
+            return self._parse_whole(file, text, spans, fresh)
         robots, composites, diags = [], [], []
         for line, key in spans:
-            entry = self._cache.get(key)
+            entry = cache.get(key) or fresh.get(key)
             if entry is None:
                 self.misses += 1
-                chunk = key[1]
-                doc = parse_document(file, "\n" * line + chunk if line else chunk)
-                entry = _Entry(line, doc.robots, doc.composite_tasks, doc.diagnostics)
+                doc = parse_document(file, key)  # the block alone, at line 0; shifted below
+                entry = _Entry(0, doc.robots, doc.composite_tasks, doc.diagnostics)
             else:
                 self.hits += 1
-                if entry.line != line:
-                    dl = line - entry.line
-                    entry = _Entry(line, _shift(entry.robots, dl), _shift(entry.composites, dl),
-                                   tuple(_shift_diag(d, dl) for d in entry.diagnostics))
-            self._store(key, entry)
+            if entry.line != line:
+                dl = line - entry.line
+                entry = _Entry(line, _shift(entry.robots, dl), _shift(entry.composites, dl),
+                               tuple(_shift_diag(d, dl) for d in entry.diagnostics))
+            fresh[key] = entry
             robots.extend(entry.robots)
             composites.extend(entry.composites)
             diags.extend(entry.diagnostics)
         return Document(file, text, tuple(robots), tuple(composites), tuple(diags))
 
-    def _parse_whole(self, file: str, text: str, spans) -> Document:
+    def _parse_whole(self, file: str, text: str, spans, fresh: dict) -> Document:
         """Parse the whole text at once (cheapest when most blocks are new) and cache it per block."""
         doc = parse_document(file, text)
         starts = [line for line, _ in spans]
@@ -107,19 +108,12 @@ class IncrementalParser:
         for d in doc.diagnostics:
             per_block[slot(d.range.start.line)][2].append(d)
         for (line, key), (rs, cs, ds) in zip(spans, per_block):
-            self._store(key, _Entry(line, tuple(rs), tuple(cs), tuple(ds)))
+            fresh[key] = _Entry(line, tuple(rs), tuple(cs), tuple(ds))
         self.misses += len(spans)
         return doc
 
-    def _store(self, key, entry: _Entry) -> None:
-        self._cache[key] = entry
-        self._cache.move_to_end(key)
-        if len(self._cache) > self.max_blocks:
-            self._cache.popitem(last=False)
-
     def forget(self, file: str) -> None:
-        for key in [k for k in self._cache if k[0] == file]:
-            del self._cache[key]
+        self._files.pop(file, None)
 
 
 def _shift_diag(d: Diagnostic, dl: int) -> Diagnostic:

@@ -17,6 +17,11 @@ from .model import ActionRef, CompositeTask, Document, Robot, SimpleAction, Task
 from .incremental import IncrementalParser
 
 
+def _same(a: tuple, b: tuple) -> bool:
+    """Equal tuples of interned signatures: identity decides for each element."""
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b))
+
+
 @dataclass(frozen=True)
 class Reference:
     file: str
@@ -25,12 +30,33 @@ class Reference:
     ref: ActionRef
 
 
-class _Index:
-    """Derived views of one version of the workspace; rebuilt after any change."""
+class _DocIndex:
+    """What one document contributes to the index; computed once per parsed Document."""
 
-    def __init__(self, docs: dict[str, Document]) -> None:
-        self.robots: list[Robot] = [r for d in docs.values() for r in d.robots]
-        self.composites: list[CompositeTask] = [c for d in docs.values() for c in d.composite_tasks]
+    def __init__(self, doc: Document) -> None:
+        self.robots = doc.robots
+        self.composites = doc.composite_tasks
+        self.impls: dict[str, list[tuple[Robot, SimpleAction]]] = defaultdict(list)
+        for r in doc.robots:
+            for a in r.simple_actions:
+                self.impls[a.name].append((r, a))
+        self.refs: dict[str, list[Reference]] = defaultdict(list)
+        for c in doc.composite_tasks:
+            for t, a in c.refs():
+                self.refs[a.name].append(Reference(c.file, c, t, a))
+
+
+class _Index:
+    """Derived views of one version of the workspace, merged from the documents' own indexes.
+
+    `signature(name)` describes everything the reference checks read about an action name (which
+    robots implement it, with which parameters); it is interned across versions, so a check whose
+    inputs did not change can be recognised by identity.
+    """
+
+    def __init__(self, parts: list[_DocIndex], previous: "_Index | None") -> None:
+        self.robots: list[Robot] = [r for p in parts for r in p.robots]
+        self.composites: list[CompositeTask] = [c for p in parts for c in p.composites]
         self.robots_by_name: dict[str, list[Robot]] = defaultdict(list)
         for r in self.robots:
             self.robots_by_name[r.name].append(r)
@@ -38,18 +64,34 @@ class _Index:
         for c in self.composites:
             self.composites_by_name[c.name].append(c)
         self.impls: dict[str, list[tuple[Robot, SimpleAction]]] = defaultdict(list)
-        self.capability: dict[tuple[str, int], set[str]] = defaultdict(set)
-        for r in self.robots:
-            for a in r.simple_actions:
-                self.impls[a.name].append((r, a))
-                self.capability[(a.name, a.arity)].add(r.name)
         self.refs: dict[str, list[Reference]] = defaultdict(list)
-        for c in self.composites:
-            for t, a in c.refs():
-                self.refs[a.name].append(Reference(c.file, c, t, a))
+        for p in parts:
+            for name, lst in p.impls.items():
+                self.impls[name].extend(lst)
+            for name, lst in p.refs.items():
+                self.refs[name].extend(lst)
+        self.capability: dict[tuple[str, int], set[str]] = defaultdict(set)
+        for name, lst in self.impls.items():
+            for r, a in lst:
+                self.capability[(name, a.arity)].add(r.name)
         self.capable_cache: dict[tuple, list[Robot]] = {}
-        self.capability_fingerprint = tuple(sorted(
-            (r.name, a.name, tuple(p.name for p in a.parameters)) for r in self.robots for a in r.simple_actions))
+        self._previous = previous
+        self._signatures: dict[str, tuple] = {}
+        names = tuple(sorted(self.impls))
+        self.action_names = previous.action_names if previous is not None and previous.action_names == names else names
+
+    def signature(self, name: str) -> tuple:
+        sig = self._signatures.get(name)
+        if sig is None:
+            sig = tuple((r.name, a.name, tuple(p.name for p in a.parameters)) for r, a in self.impls.get(name, ()))
+            prev = self._previous._signatures.get(name) if self._previous is not None else None
+            if prev == sig:
+                sig = prev
+            self._signatures[name] = sig
+        return sig
+
+    def release_previous(self) -> None:
+        self._previous = None
 
 
 class Workspace:
@@ -58,9 +100,13 @@ class Workspace:
         self._doc_diags: dict[str, list[Diagnostic]] = {}
         self._version = 0
         self._parser = IncrementalParser()
-        # check_composite results, reused while the composite task object and the robots' capabilities
-        # (names, actions, parameters) are unchanged: typing in a Python block re-checks nothing here.
-        self._composite_cache: dict[int, tuple[CompositeTask, tuple, list[Diagnostic]]] = {}
+        self._parts: dict[int, tuple[Document, _DocIndex]] = {}
+        self._last_index: _Index | None = None
+        # Per composite task (by identity): its structure diagnostics, and its reference diagnostics
+        # with the signatures they were computed from. Typing in a Python block re-checks nothing here;
+        # renaming an action re-checks only the composite tasks that use the old or the new name.
+        self._structure_cache: dict[int, tuple[CompositeTask, list[Diagnostic]]] = {}
+        self._reference_cache: dict[int, tuple[CompositeTask, tuple, list[Diagnostic]]] = {}
 
     # ----- documents
     def set_document(self, file: str, text: str) -> Document:
@@ -97,7 +143,20 @@ class Workspace:
 
     @cached_property
     def _index(self) -> _Index:
-        return _Index(self._docs)
+        parts = []
+        live = {}
+        for doc in self._docs.values():
+            cached = self._parts.get(id(doc))
+            if cached is None or cached[0] is not doc:
+                cached = (doc, _DocIndex(doc))
+            live[id(doc)] = cached
+            parts.append(cached[1])
+        self._parts = live
+        index = _Index(parts, self._last_index)
+        if self._last_index is not None:
+            self._last_index.release_previous()
+        self._last_index = index
+        return index
 
     # ----- queries
     def robots(self) -> list[Robot]:
@@ -119,7 +178,7 @@ class Workspace:
         return self._index.impls.get(action, [])
 
     def action_names(self) -> list[str]:
-        return sorted(self._index.impls)
+        return list(self._index.action_names)
 
     def references(self, action: str) -> list[Reference]:
         """Where simple action `action` is referenced in tasks."""
@@ -143,19 +202,28 @@ class Workspace:
 
     # ----- diagnostics
     def composite_diagnostics(self, ct: CompositeTask) -> list[Diagnostic]:
-        fingerprint = self._index.capability_fingerprint
-        cached = self._composite_cache.get(id(ct))
-        if cached is not None and cached[0] is ct and cached[1] == fingerprint:
-            return cached[2]
-        result = checks.check_composite(self, ct)
-        self._composite_cache[id(ct)] = (ct, fingerprint, result)
-        return result
+        key = id(ct)
+        structure = self._structure_cache.get(key)
+        if structure is None or structure[0] is not ct:
+            structure = (ct, checks.check_composite_structure(ct))
+            self._structure_cache[key] = structure
+        index = self._index
+        names = sorted({a.name for _, a in ct.refs()})
+        inputs = tuple(index.signature(n) for n in names)
+        if any(not sig for sig in inputs):  # an unknown name: "did you mean" reads every action name
+            inputs += (index.action_names,)
+        refs = self._reference_cache.get(key)
+        if refs is None or refs[0] is not ct or not _same(refs[1], inputs):
+            refs = (ct, inputs, checks.check_composite_references(self, ct))
+            self._reference_cache[key] = refs
+        return structure[1] + refs[2]
 
     @cached_property
     def _workspace_diagnostics(self) -> dict[str, list[Diagnostic]]:
         live = {id(c) for c in self._index.composites}
-        for key in [k for k in self._composite_cache if k not in live]:
-            del self._composite_cache[key]
+        for cache in (self._structure_cache, self._reference_cache):
+            for key in [k for k in cache if k not in live]:
+                del cache[key]
         result: dict[str, list[Diagnostic]] = defaultdict(list)
         for d in checks.check_workspace(self):
             result[d.file].append(d)
