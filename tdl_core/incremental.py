@@ -13,7 +13,7 @@ import dataclasses
 
 from . import layout
 from .diagnostics import Diagnostic, Related
-from .model import CodeBlock, Document
+from .model import CodeBlock, Document, Robot
 from .parser import parse_document
 from .text import Position, Range
 
@@ -51,8 +51,11 @@ class IncrementalParser:
 
     def __init__(self) -> None:
         self._files: dict[str, dict[str, _Entry]] = {}
+        # Robot members, parsed alone under their robot's header: (header, member text) -> Robot part.
+        self._members: dict[str, dict[tuple[str, str], Robot]] = {}
         self.hits = 0
         self.misses = 0
+        self.member_parses = 0
 
     def parse(self, file: str, text: str) -> Document:
         lines = layout.split_lines(text)
@@ -74,12 +77,19 @@ class IncrementalParser:
         if misaligned or missing > max(2, len(spans) // 5):
             return self._parse_whole(file, text, spans, fresh)
         robots, composites, diags = [], [], []
+        old_members = self._members.get(file)
+        new_members: dict[tuple[str, str], Robot] = {}
+        self._members[file] = new_members
         for line, key in spans:
             entry = cache.get(key) or fresh.get(key)
             if entry is None:
                 self.misses += 1
-                doc = parse_document(file, key)  # the block alone, at line 0; shifted below
-                entry = _Entry(0, doc.robots, doc.composite_tasks, doc.diagnostics)
+                # The first parse of a file reads each robot whole (one parse is cheapest); from the
+                # first edit on, robots are read member by member.
+                entry = None if old_members is None else self._robot_by_members(file, key, old_members, new_members)
+                if entry is None:
+                    doc = parse_document(file, key)  # the block alone, at line 0; shifted below
+                    entry = _Entry(0, doc.robots, doc.composite_tasks, doc.diagnostics)
             else:
                 self.hits += 1
             if entry.line != line:
@@ -112,8 +122,50 @@ class IncrementalParser:
         self.misses += len(spans)
         return doc
 
+    def _robot_by_members(self, file: str, chunk: str, old: dict, new: dict) -> _Entry | None:
+        """A robot block whose members are parsed one by one (each under the robot's header), so
+        typing in one simple action re-parses only that action. None when the block is not a plain,
+        well-formed robot: the caller then parses it whole."""
+        if not chunk.lstrip().startswith("robot"):
+            return None
+        lines = layout.split_lines(chunk)
+        nonblank = [ln for ln in lines if not ln.blank]
+        if len(nonblank) < 2 or nonblank[0].number != 0:
+            return None
+        members = layout.children(lines, layout.Block(0, nonblank[-1].number))
+        if not members or any(lines[m.first].indent != lines[members[0].first].indent for m in members):
+            return None
+        header = chunk[: lines[0].end]
+        parts = []
+        for i, m in enumerate(members):
+            start = lines[m.first].start
+            end = lines[members[i + 1].first].start if i + 1 < len(members) else len(chunk)
+            key = (header, chunk[start:end])
+            part = old.get(key) or new.get(key)
+            if part is None:
+                self.member_parses += 1
+                doc = parse_document(file, header + "\n" + key[1])
+                if len(doc.robots) != 1 or doc.composite_tasks or doc.diagnostics:
+                    return None
+                part = doc.robots[0]
+            new[key] = part
+            parts.append((m.first - 1, part))
+        first = parts[0][1]
+        published, actions, nodes, setup = [], [], [], None
+        for dl, part in parts:
+            part = _shift(part, dl) if dl else part
+            published.extend(part.published_data)
+            actions.extend(part.simple_actions)
+            nodes.extend(part.ros_nodes)
+            setup = part.setup if part.setup is not None else setup
+            last = part
+        robot = Robot(first.name, file, Range(first.range.start, last.range.end), first.name_range,
+                      tuple(published), setup, tuple(actions), tuple(nodes))
+        return _Entry(0, (robot,), (), ())
+
     def forget(self, file: str) -> None:
         self._files.pop(file, None)
+        self._members.pop(file, None)
 
 
 def _shift_diag(d: Diagnostic, dl: int) -> Diagnostic:

@@ -6,7 +6,7 @@ import difflib
 import re
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Iterator
+from typing import NamedTuple, Iterator
 
 from lark import Token
 from lark.lark import PostLex
@@ -121,8 +121,9 @@ class TdlIndenter(PostLex):
                             end_line=last.end_line, end_column=last.end_column)
 
 
-@dataclass(frozen=True)
-class Line:
+class Line(NamedTuple):
+    """One source line (a named tuple: files have thousands of them, and they are made often)."""
+
     number: int
     start: int  # offset of the line start
     end: int  # offset of the line end (before the newline)
@@ -168,17 +169,24 @@ def _similarity(a: str, b: str) -> float:
 
 def split_lines(text: str) -> list[Line]:
     lines = []
+    append = lines.append
     offset = 0
     first_indent = None  # a top-level line is never more indented than the first non-blank line
     for number, raw in enumerate(text.split("\n")):
         body = raw[:-1] if raw.endswith("\r") else raw
-        stripped = body.strip(" \t\f\r")
-        indent = indent_width(leading_whitespace(body))
-        blank = not stripped or stripped.startswith("#")
+        stripped = body.lstrip(" \t\f")
+        lead = len(body) - len(stripped)
+        if lead == 0:
+            indent = 0
+        elif "\t" not in body[:lead]:
+            indent = lead - body[:lead].count("\f")
+        else:
+            indent = indent_width(body[:lead])
+        blank = not stripped or stripped[0] == "#" or not stripped.rstrip(" \t\f\r")
         if not blank and first_indent is None:
             first_indent = indent
-        item = blank or first_indent is None or indent > first_indent or _could_start_item(stripped)
-        lines.append(Line(number, offset, offset + len(body), indent, blank, item))
+        item = blank or first_indent is None or indent > first_indent or _could_start_item(stripped.rstrip(" \t\f\r"))
+        append(Line(number, offset, offset + len(body), indent, blank, item))
         offset += len(raw) + 1
     return lines
 

@@ -79,9 +79,27 @@ class _Index:
         self._signatures: dict[str, tuple] = {}
         names = tuple(sorted(self.impls))
         self.action_names = previous.action_names if previous is not None and previous.action_names == names else names
+        # Action names whose implementations may differ from the previous version's: those of the
+        # documents that are new or gone. Every other name keeps its signature object.
+        self.parts = parts
+        self.changed_names: set[str] | None = None
+        if previous is not None:
+            old, new = {id(p) for p in previous.parts}, {id(p) for p in parts}
+            changed = set()
+            for p in parts:
+                if id(p) not in old:
+                    changed.update(p.impls)
+            for p in previous.parts:
+                if id(p) not in new:
+                    changed.update(p.impls)
+            self.changed_names = changed
 
     def signature(self, name: str) -> tuple:
         sig = self._signatures.get(name)
+        if sig is None and self._previous is not None and self.changed_names is not None \
+                and name not in self.changed_names:
+            sig = self._previous.signature(name)
+            self._signatures[name] = sig
         if sig is None:
             sig = tuple((r.name, a.name, tuple(p.name for p in a.parameters)) for r, a in self.impls.get(name, ()))
             prev = self._previous._signatures.get(name) if self._previous is not None else None
@@ -91,6 +109,7 @@ class _Index:
         return sig
 
     def release_previous(self) -> None:
+        """Called when the next version exists, so that versions do not chain in memory."""
         self._previous = None
 
 
@@ -105,7 +124,7 @@ class Workspace:
         # Per composite task (by identity): its structure diagnostics, and its reference diagnostics
         # with the signatures they were computed from. Typing in a Python block re-checks nothing here;
         # renaming an action re-checks only the composite tasks that use the old or the new name.
-        self._structure_cache: dict[int, tuple[CompositeTask, list[Diagnostic]]] = {}
+        self._structure_cache: dict[int, tuple[CompositeTask, list[Diagnostic], tuple[str, ...]]] = {}
         self._reference_cache: dict[int, tuple[CompositeTask, tuple, list[Diagnostic]]] = {}
 
     # ----- documents
@@ -205,11 +224,11 @@ class Workspace:
         key = id(ct)
         structure = self._structure_cache.get(key)
         if structure is None or structure[0] is not ct:
-            structure = (ct, checks.check_composite_structure(ct))
+            names = tuple(sorted({a.name for _, a in ct.refs()}))
+            structure = (ct, checks.check_composite_structure(ct), names)
             self._structure_cache[key] = structure
         index = self._index
-        names = sorted({a.name for _, a in ct.refs()})
-        inputs = tuple(index.signature(n) for n in names)
+        inputs = tuple(index.signature(n) for n in structure[2])
         if any(not sig for sig in inputs):  # an unknown name: "did you mean" reads every action name
             inputs += (index.action_names,)
         refs = self._reference_cache.get(key)

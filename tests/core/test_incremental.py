@@ -72,3 +72,15 @@ def test_warm_parse_after_edits_equals_whole_parse(which: int, edits) -> None:
         pos = pos % (len(text) + 1)
         text = text[:pos] + insert + text[pos + delete:]
         same(p.parse(name, text), parse_document(name, text))
+
+
+def test_an_edit_inside_one_simple_action_reparses_only_that_action() -> None:
+    p = IncrementalParser()
+    p.parse("s.tdl", SAMPLE)
+    p.parse("s.tdl", SAMPLE + "\n")  # first edit: members are read one by one from now on
+    before = p.member_parses
+    edited = SAMPLE.replace("print(lat, lng)", "print(lng, lat)")
+    doc = p.parse("s.tdl", edited)
+    assert p.member_parses == before + 1
+    same(doc, parse_document("s.tdl", edited))
+    assert "print(lng, lat)" in doc.robots[0].simple_actions[0].code.text
