@@ -10,12 +10,41 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
+import re
 
 from . import layout
 from .diagnostics import Diagnostic, Related
 from .model import CodeBlock, Document, Robot
 from .parser import parse_document
 from .text import Position, Range
+
+
+_COLUMN_0 = re.compile(r"^[^ \t\f\r\n#]", re.M)
+
+
+def _top_level_starts(text: str) -> list[tuple[int, int]] | None:
+    """(line, offset) of each top-level block, as `layout.top_level` finds them, for the usual file
+    whose first item starts at column 0; found with one regular-expression scan instead of a line
+    table. None otherwise (an indented first item): such a file is parsed whole."""
+    starts: list[tuple[int, int]] = []
+    line, pos = 0, 0
+    for m in _COLUMN_0.finditer(text):
+        at = m.start()
+        line += text.count("\n", pos, at)
+        pos = at
+        end = text.find("\n", at)
+        stripped = text[at: end if end != -1 else len(text)].rstrip(" \t\f\r")
+        if not starts or layout._could_start_item(stripped):
+            starts.append((line, at))
+    if not starts:
+        return None
+    first_content = _FIRST_CONTENT.search(text)
+    if first_content is None or first_content.start() != starts[0][1]:
+        return None  # the first item is indented: let the whole-file parser decide the base level
+    return starts
+
+
+_FIRST_CONTENT = re.compile(r"^[ \t\f]*[^ \t\f\r\n#]", re.M)
 
 
 def _shift(obj, dl: int):
@@ -51,34 +80,31 @@ class IncrementalParser:
 
     def __init__(self) -> None:
         self._files: dict[str, dict[str, _Entry]] = {}
-        # Robot members, parsed alone under their robot's header: (header, member text) -> Robot part.
-        self._members: dict[str, dict[tuple[str, str], Robot]] = {}
+        # Robot members, parsed alone under their robot's header:
+        # (header, member text) -> (Robot part as parsed, line shift, Robot part shifted into place).
+        self._members: dict[str, dict[tuple[str, str], tuple[Robot, int, Robot]]] = {}
         self.hits = 0
         self.misses = 0
         self.member_parses = 0
 
     def parse(self, file: str, text: str) -> Document:
-        lines = layout.split_lines(text)
-        blocks = layout.top_level(lines)
-        if not blocks:
+        starts = _top_level_starts(text)
+        if starts is None:
             return parse_document(file, text)
-        spans = []  # (first line, key) per block
-        for i, block in enumerate(blocks):
-            start = lines[block.first].start
+        spans = []  # (first line, block text) per block
+        for i, (line, start) in enumerate(starts):
             # A block's text runs to the start of the next one: blank lines and comments travel with it.
-            end = lines[blocks[i + 1].first].start if i + 1 < len(blocks) else len(text)
-            spans.append((block.first, text[start:end]))
+            end = starts[i + 1][1] if i + 1 < len(starts) else len(text)
+            spans.append((line, text[start:end]))
         cache = self._files.get(file, {})
         fresh: dict[str, _Entry] = {}
         self._files[file] = fresh
         missing = sum(1 for _, key in spans if key not in cache)
-        base = lines[blocks[0].first].indent
-        misaligned = any(lines[b.first].indent != base for b in blocks[1:])  # reported file-wide
-        if misaligned or missing > max(2, len(spans) // 5):
+        if missing > max(2, len(spans) // 5):
             return self._parse_whole(file, text, spans, fresh)
         robots, composites, diags = [], [], []
         old_members = self._members.get(file)
-        new_members: dict[tuple[str, str], Robot] = {}
+        new_members: dict[tuple[str, str], tuple[Robot, int, Robot]] = {}
         self._members[file] = new_members
         for line, key in spans:
             entry = cache.get(key) or fresh.get(key)
@@ -141,19 +167,21 @@ class IncrementalParser:
             start = lines[m.first].start
             end = lines[members[i + 1].first].start if i + 1 < len(members) else len(chunk)
             key = (header, chunk[start:end])
-            part = old.get(key) or new.get(key)
-            if part is None:
+            cached = old.get(key) or new.get(key)  # (part as parsed, its shift, the part shifted)
+            if cached is None:
                 self.member_parses += 1
                 doc = parse_document(file, header + "\n" + key[1])
                 if len(doc.robots) != 1 or doc.composite_tasks or doc.diagnostics:
                     return None
-                part = doc.robots[0]
-            new[key] = part
-            parts.append((m.first - 1, part))
-        first = parts[0][1]
+                cached = (doc.robots[0], 0, doc.robots[0])
+            dl = m.first - 1
+            if cached[1] != dl:  # the member moved: shift it once, and keep it shifted
+                cached = (cached[0], dl, _shift(cached[0], dl))
+            new[key] = cached
+            parts.append(cached)
+        first = parts[0][0]
         published, actions, nodes, setup = [], [], [], None
-        for dl, part in parts:
-            part = _shift(part, dl) if dl else part
+        for _, _, part in parts:
             published.extend(part.published_data)
             actions.extend(part.simple_actions)
             nodes.extend(part.ros_nodes)

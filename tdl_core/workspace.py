@@ -8,7 +8,7 @@ lazily, once per change, from the index. Nothing here does I/O: callers hand in 
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import dataclass
+from typing import NamedTuple
 from functools import cached_property
 
 from . import checks
@@ -22,8 +22,9 @@ def _same(a: tuple, b: tuple) -> bool:
     return len(a) == len(b) and all(x is y for x, y in zip(a, b))
 
 
-@dataclass(frozen=True)
-class Reference:
+class Reference(NamedTuple):
+    """Where an action is referenced (a named tuple: the index makes thousands of them)."""
+
     file: str
     composite: CompositeTask
     task: Task
@@ -34,6 +35,8 @@ class _DocIndex:
     """What one document contributes to the index; computed once per parsed Document."""
 
     def __init__(self, doc: Document) -> None:
+        self.file = doc.file
+        self._sigs: dict[str, tuple] = {}
         self.robots = doc.robots
         self.composites = doc.composite_tasks
         self.impls: dict[str, list[tuple[Robot, SimpleAction]]] = defaultdict(list)
@@ -45,6 +48,14 @@ class _DocIndex:
             for t, a in c.refs():
                 self.refs[a.name].append(Reference(c.file, c, t, a))
 
+    def signature(self, name: str) -> tuple:
+        """This document's part of an action name's signature (see `_Index.signature`)."""
+        sig = self._sigs.get(name)
+        if sig is None:
+            sig = self._sigs[name] = tuple((r.name, tuple(p.name for p in a.parameters))
+                                           for r, a in self.impls.get(name, ()))
+        return sig
+
 
 class _Index:
     """Derived views of one version of the workspace, merged from the documents' own indexes.
@@ -55,25 +66,42 @@ class _Index:
     """
 
     def __init__(self, parts: list[_DocIndex], previous: "_Index | None") -> None:
-        self.robots: list[Robot] = [r for p in parts for r in p.robots]
-        self.composites: list[CompositeTask] = [c for p in parts for c in p.composites]
-        self.robots_by_name: dict[str, list[Robot]] = defaultdict(list)
-        for r in self.robots:
-            self.robots_by_name[r.name].append(r)
-        self.composites_by_name: dict[str, list[CompositeTask]] = defaultdict(list)
-        for c in self.composites:
-            self.composites_by_name[c.name].append(c)
-        self.impls: dict[str, list[tuple[Robot, SimpleAction]]] = defaultdict(list)
-        self.refs: dict[str, list[Reference]] = defaultdict(list)
-        for p in parts:
-            for name, lst in p.impls.items():
-                self.impls[name].extend(lst)
-            for name, lst in p.refs.items():
-                self.refs[name].extend(lst)
-        self.capability: dict[tuple[str, int], set[str]] = defaultdict(set)
-        for name, lst in self.impls.items():
-            for r, a in lst:
-                self.capability[(name, a.arity)].add(r.name)
+        robot_parts = tuple(p for p in parts if p.robots)
+        task_parts = tuple(p for p in parts if p.composites)
+        self.robot_parts, self.task_parts = robot_parts, task_parts
+        # The robot side and the task side are rebuilt only when one of their documents changed.
+        if previous is not None and _same(previous.robot_parts, robot_parts):
+            self.robots, self.robots_by_name = previous.robots, previous.robots_by_name
+            self.impls, self.capability = previous.impls, previous.capability
+        else:
+            self.robots = [r for p in robot_parts for r in p.robots]
+            self.robots_by_name = defaultdict(list)
+            for r in self.robots:
+                self.robots_by_name[r.name].append(r)
+            self.impls = defaultdict(list)
+            for p in robot_parts:
+                for name, lst in p.impls.items():
+                    self.impls[name].extend(lst)
+            self.capability = defaultdict(set)
+            for name, lst in self.impls.items():
+                for r, a in lst:
+                    self.capability[(name, a.arity)].add(r.name)
+            # plain dicts: they are shared with later versions, so a lookup must never insert
+            self.robots_by_name, self.impls, self.capability = \
+                dict(self.robots_by_name), dict(self.impls), dict(self.capability)
+        if previous is not None and _same(previous.task_parts, task_parts):
+            self.composites, self.composites_by_name, self.refs = \
+                previous.composites, previous.composites_by_name, previous.refs
+        else:
+            self.composites = [c for p in task_parts for c in p.composites]
+            self.composites_by_name = defaultdict(list)
+            for c in self.composites:
+                self.composites_by_name[c.name].append(c)
+            self.refs = defaultdict(list)
+            for p in task_parts:
+                for name, lst in p.refs.items():
+                    self.refs[name].extend(lst)
+            self.composites_by_name, self.refs = dict(self.composites_by_name), dict(self.refs)
         self.capable_cache: dict[tuple, list[Robot]] = {}
         self._previous = previous
         self._signatures: dict[str, tuple] = {}
@@ -85,13 +113,18 @@ class _Index:
         self.changed_names: set[str] | None = None
         if previous is not None:
             old, new = {id(p) for p in previous.parts}, {id(p) for p in parts}
+            old_by_file = {p.file: p for p in previous.parts if id(p) not in new}
             changed = set()
             for p in parts:
                 if id(p) not in old:
-                    changed.update(p.impls)
-            for p in previous.parts:
-                if id(p) not in new:
-                    changed.update(p.impls)
+                    before = old_by_file.pop(p.file, None)
+                    if before is None:
+                        changed.update(p.impls)
+                    else:  # the same file, edited: only names whose implementations differ
+                        changed.update(n for n in p.impls.keys() | before.impls.keys()
+                                       if p.signature(n) != before.signature(n))
+            for p in old_by_file.values():
+                changed.update(p.impls)
             self.changed_names = changed
 
     def signature(self, name: str) -> tuple:
@@ -125,7 +158,8 @@ class Workspace:
         # with the signatures they were computed from. Typing in a Python block re-checks nothing here;
         # renaming an action re-checks only the composite tasks that use the old or the new name.
         self._structure_cache: dict[int, tuple[CompositeTask, list[Diagnostic], tuple[str, ...]]] = {}
-        self._reference_cache: dict[int, tuple[CompositeTask, tuple, list[Diagnostic]]] = {}
+        # (composite, inputs, diagnostics, index version they were validated against, unknown names?)
+        self._reference_cache: dict[int, tuple] = {}
 
     # ----- documents
     def set_document(self, file: str, text: str) -> Document:
@@ -228,13 +262,23 @@ class Workspace:
             structure = (ct, checks.check_composite_structure(ct), names)
             self._structure_cache[key] = structure
         index = self._index
-        inputs = tuple(index.signature(n) for n in structure[2])
-        if any(not sig for sig in inputs):  # an unknown name: "did you mean" reads every action name
-            inputs += (index.action_names,)
         refs = self._reference_cache.get(key)
-        if refs is None or refs[0] is not ct or not _same(refs[1], inputs):
-            refs = (ct, inputs, checks.check_composite_references(self, ct))
+        if refs is not None and refs[0] is ct and refs[3] is index._previous and index.changed_names is not None \
+                and index.changed_names.isdisjoint(structure[2]) \
+                and (not refs[4] or index.action_names is index._previous.action_names):
+            # Checked against the previous version, and none of its action names changed since.
+            refs = (ct, refs[1], refs[2], index, refs[4])
             self._reference_cache[key] = refs
+            return structure[1] + refs[2]
+        inputs = tuple(index.signature(n) for n in structure[2])
+        unknown = any(not sig for sig in inputs)
+        if unknown:  # an unknown name: "did you mean" reads every action name
+            inputs += (index.action_names,)
+        if refs is None or refs[0] is not ct or not _same(refs[1], inputs):
+            refs = (ct, inputs, checks.check_composite_references(self, ct), index, unknown)
+        else:
+            refs = (ct, inputs, refs[2], index, unknown)
+        self._reference_cache[key] = refs
         return structure[1] + refs[2]
 
     @cached_property
