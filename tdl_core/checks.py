@@ -8,7 +8,7 @@ import re
 import warnings
 from functools import lru_cache
 from collections import defaultdict
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING, Iterator
 
 import yaml
 
@@ -183,6 +183,17 @@ def topic_name_problem(name: str) -> str | None:
     return None
 
 
+def _duplicates(items, where: str, kind: str, f: str, out: list[Diagnostic]) -> None:
+    """TDL101 for every item whose name an earlier item of the same list already has."""
+    seen: dict[str, object] = {}
+    for item in items:
+        if item.name in seen:
+            out.append(diag("TDL101", f"{kind} {item.name!r} is defined twice {where}", f, item.name_range,
+                            related=(Related(f, seen[item.name].name_range, "first definition"),)))
+        else:
+            seen[item.name] = item
+
+
 def check_document(doc: Document) -> list[Diagnostic]:
     """Per-document checks that need no other file: embedded code, ROS names, duplicates in a robot."""
     out: list[Diagnostic] = []
@@ -192,28 +203,16 @@ def check_document(doc: Document) -> list[Diagnostic]:
             out.append(diag("TDL203", f"robot name {robot.name!r} is not a valid ROS 2 namespace", f, robot.name_range))
         if robot.setup:
             out.extend(check_python(robot.setup, f))
-        seen: dict[str, object] = {}
+        _duplicates(robot.simple_actions, f"in robot {robot.name!r}", "simple action", f, out)
+        _duplicates(robot.ros_nodes, f"in robot {robot.name!r}", "ROS node", f, out)
         for action in robot.simple_actions:
-            if action.name in seen:
-                out.append(diag("TDL101", f"simple action {action.name!r} is defined twice in robot {robot.name!r}",
-                                f, action.name_range,
-                                related=(Related(f, seen[action.name].name_range, "first definition"),)))
-            else:
-                seen[action.name] = action
             names = [p.name for p in action.parameters]
             for i, p in enumerate(action.parameters):
                 if p.name in names[:i]:
                     out.append(diag("TDL101", f"parameter {p.name!r} appears twice", f, p.range))
             if action.code:
                 out.extend(check_python(action.code, f))
-        nodes: dict[str, object] = {}
         for node in robot.ros_nodes:
-            if node.name in nodes:
-                out.append(diag("TDL101", f"ROS node {node.name!r} is defined twice in robot {robot.name!r}",
-                                f, node.name_range,
-                                related=(Related(f, nodes[node.name].name_range, "first definition"),)))
-            else:
-                nodes[node.name] = node
             if node.is_custom:
                 if not NODE_NAME_RE.match(node.name):
                     out.append(diag("TDL203", f"{node.name!r} is not a valid ROS 2 node name", f, node.name_range))
@@ -236,13 +235,7 @@ def check_document(doc: Document) -> list[Diagnostic]:
                 out.append(diag("TDL203", f"topic {topic.topic!r} is not a valid ROS 2 topic name: {problem}",
                                 f, topic.topic_range))
     for ct in doc.composite_tasks:
-        tasks: dict[str, object] = {}
-        for t in ct.tasks:
-            if t.name in tasks:
-                out.append(diag("TDL101", f"task {t.name!r} is defined twice in composite task {ct.name!r}",
-                                f, t.name_range, related=(Related(f, tasks[t.name].name_range, "first definition"),)))
-            else:
-                tasks[t.name] = t
+        _duplicates(ct.tasks, f"in composite task {ct.name!r}", "task", f, out)
     return out
 
 
@@ -470,15 +463,9 @@ def _check_allocatable(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:
     return out
 
 
-def all_code_blocks(doc: Document) -> Iterable[CodeBlock]:
+
+
+def all_code_blocks(doc: Document) -> Iterator[CodeBlock]:
+    """Every embedded block of a document, robot by robot."""
     for r in doc.robots:
-        if r.setup:
-            yield r.setup
-        for a in r.simple_actions:
-            if a.code:
-                yield a.code
-        for n in r.ros_nodes:
-            if n.code:
-                yield n.code
-            if n.parameters:
-                yield n.parameters
+        yield from r.code_blocks()

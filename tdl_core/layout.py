@@ -11,7 +11,7 @@ from typing import NamedTuple, Iterator
 from lark import Token
 from lark.lark import PostLex
 
-from .text import indent_width, leading_whitespace
+from .text import indent_width
 
 CODE_HEADERS = frozenset({"SETUP", "SIMPLEACTION", "PARAMETERS"})
 

@@ -103,6 +103,19 @@ class Robot:
     simple_actions: tuple[SimpleAction, ...] = ()
     ros_nodes: tuple[RosNode, ...] = ()
 
+    def code_blocks(self):
+        """Every embedded block of the robot: setup, simple actions, custom nodes, Parameters."""
+        if self.setup:
+            yield self.setup
+        for a in self.simple_actions:
+            if a.code:
+                yield a.code
+        for n in self.ros_nodes:
+            if n.code:
+                yield n.code
+            if n.parameters:
+                yield n.parameters
+
     def action(self, name: str) -> SimpleAction | None:
         for a in self.simple_actions:
             if a.name == name:

@@ -359,7 +359,7 @@ def semantic_tokens(state: ServerState, uri: str) -> lsp.SemanticTokens:
             add(n.name_range, "namespace" if not n.is_custom else "function", 1)
         for t in r.published_data:
             add(t.name_range, "property", 1)
-        for block in _blocks(r):
+        for block in r.code_blocks():
             code_lines.update(range(block.range.start.line, block.range.end.line + 1))
     for ct in doc.composite_tasks:
         add(ct.name_range, "struct", 1)
@@ -391,19 +391,6 @@ def semantic_tokens(state: ServerState, uri: str) -> lsp.SemanticTokens:
         data.extend([delta_line, delta_start, length, ttype, mods])
         prev_line, prev_start = line, start
     return lsp.SemanticTokens(data=data)
-
-
-def _blocks(r: Robot):
-    if r.setup:
-        yield r.setup
-    for a in r.simple_actions:
-        if a.code:
-            yield a.code
-    for n in r.ros_nodes:
-        if n.code:
-            yield n.code
-        if n.parameters:
-            yield n.parameters
 
 
 # ----------------------------------------------------------------------------- completion
