@@ -198,6 +198,10 @@ def rename(state: ServerState, uri: str, pos: Position, new_name: str) -> lsp.Wo
         if not NAME_RE.match(new_name):
             raise ValueError(f"{new_name!r} is not a valid simple action name")
         name = hit.ref.name if hit.kind == "ref" else hit.action.name
+        if new_name != name:
+            clash = sorted(r.name for r, _ in state.ws.implementations(name) if r.action(new_name) is not None)
+            if clash:
+                raise ValueError(f"robot {', '.join(clash)} already has a simple action {new_name!r}")
         for r, a in state.ws.implementations(name):
             add(r.file, a.name_range)
         for r in state.ws.references(name):

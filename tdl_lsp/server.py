@@ -263,11 +263,38 @@ def did_rename(ls: TdlServer, params: lsp.RenameFilesParams) -> None:
     ls.schedule()
 
 
+def _result_id(ls: TdlServer, uri: str) -> str:
+    """Identifies one file's diagnostics: the workspace version plus the diagnostics' own key, so an
+    unchanged file is answered 'unchanged' (and the client keeps what it shows)."""
+    key = hash(tuple((d.code, d.message, d.range, d.severity) for d in ls.state.ws.diagnostics(uri).get(uri, [])))
+    return f"{key & 0xFFFFFFFFFFFF:x}"
+
+
 @server.feature(lsp.TEXT_DOCUMENT_DIAGNOSTIC,
-                lsp.DiagnosticOptions(identifier="tdl", inter_file_dependencies=True, workspace_diagnostics=False))
+                lsp.DiagnosticOptions(identifier="tdl", inter_file_dependencies=True, workspace_diagnostics=True))
 @guarded(lambda: lsp.RelatedFullDocumentDiagnosticReport(items=[]))
 def pull_diagnostics(ls: TdlServer, params: lsp.DocumentDiagnosticParams):
-    return lsp.RelatedFullDocumentDiagnosticReport(items=ls.state.diagnostics_for(params.text_document.uri))
+    uri = params.text_document.uri
+    result_id = _result_id(ls, uri)
+    if params.previous_result_id == result_id:
+        return lsp.RelatedUnchangedDocumentDiagnosticReport(result_id=result_id)
+    return lsp.RelatedFullDocumentDiagnosticReport(items=ls.state.diagnostics_for(uri), result_id=result_id)
+
+
+@server.feature(lsp.WORKSPACE_DIAGNOSTIC)
+@guarded(lambda: lsp.WorkspaceDiagnosticReport(items=[]))
+def workspace_diagnostics(ls: TdlServer, params: lsp.WorkspaceDiagnosticParams):
+    """Every indexed file's diagnostics (pull clients show them for files that are not open too)."""
+    previous = {p.uri: p.value for p in params.previous_result_ids or []}
+    items = []
+    for uri in sorted(ls.state.ws.files):
+        result_id = _result_id(ls, uri)
+        if previous.get(uri) == result_id:
+            items.append(lsp.WorkspaceUnchangedDocumentDiagnosticReport(uri=uri, result_id=result_id, version=None))
+        else:
+            items.append(lsp.WorkspaceFullDocumentDiagnosticReport(
+                uri=uri, items=ls.state.diagnostics_for(uri), result_id=result_id, version=None))
+    return lsp.WorkspaceDiagnosticReport(items=items)
 
 
 # ----------------------------------------------------------------------------- features

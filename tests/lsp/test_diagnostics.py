@@ -328,3 +328,30 @@ async def test_workspace_folders_added_and_removed(session, tmp_path):
     assert summary(await session.diagnostics("tasks/entertain.tdl", until=bool)) == [("TDL102", 10, 2)]
     kicker = [p for p in session.client.published if p.uri == (extra / "kicker.tdl").as_uri()]
     assert list(kicker[-1].diagnostics) == []  # its diagnostics were cleared when it left
+
+
+async def test_workspace_pull_diagnostics_cover_files_not_open(start_session):
+    s = await start_session(pull=True)
+    assert s.result.capabilities.diagnostic_provider.workspace_diagnostics is True
+    report = await s.client.workspace_diagnostic_async(lsp.WorkspaceDiagnosticParams(previous_result_ids=[]))
+    by_file = {s.rel(item.uri): item for item in report.items}
+    assert set(by_file) == set(BASELINE)  # every indexed file, none of them opened
+    for rel, expected in BASELINE.items():
+        assert by_file[rel].kind == "full"
+        assert summary(by_file[rel].items) == expected, rel
+    # asked again with the result ids: nothing changed, so every report is 'unchanged'
+    previous = [lsp.PreviousResultId(uri=i.uri, value=i.result_id) for i in report.items]
+    again = await s.client.workspace_diagnostic_async(lsp.WorkspaceDiagnosticParams(previous_result_ids=previous))
+    assert {i.kind for i in again.items} == {"unchanged"}
+    # an edit in a robot file changes the report of a task file that is not open
+    s.open("robots/turtlebot.tdl")
+    s.replace("robots/turtlebot.tdl", JUMP_ACTION, "")
+    third = await s.client.workspace_diagnostic_async(lsp.WorkspaceDiagnosticParams(previous_result_ids=previous))
+    changed = {s.rel(i.uri): i for i in third.items if i.kind == "full"}
+    assert "tasks/play.tdl" in changed
+    assert summary(changed["tasks/play.tdl"].items) == [("TDL102", 4, 2)]
+    # and the document pull honours its previous result id too
+    doc = await s.client.text_document_diagnostic_async(
+        lsp.DocumentDiagnosticParams(text_document=s.doc("tasks/play.tdl"),
+                                     previous_result_id=changed["tasks/play.tdl"].result_id))
+    assert doc.kind == "unchanged"

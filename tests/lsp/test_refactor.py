@@ -95,6 +95,9 @@ async def test_rename_rejects_invalid_names(shared):
     with pytest.raises(JsonRpcException, match="cannot contain quotes"):
         await rename(shared, PLAY, 'id="1"', 4, 'say "hi"')
     assert await rename(shared, PLAY, "compositeTask", 2, "x") is None  # nothing there to rename
+    # a robot that implements kickBall already has goTo: the rename would make two of them
+    with pytest.raises(JsonRpcException, match="already has a simple action 'goTo'"):
+        await rename(shared, PLAY, "kickBall", 1, "goTo")
 
 
 # ----------------------------------------------------------------------------- code actions
