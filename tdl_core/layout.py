@@ -68,6 +68,8 @@ class TdlIndenter(PostLex):
         def handle_nl(nl: Token) -> Iterator[Token]:
             nonlocal code_level
             yield nl
+            if "#" in nl.value.rsplit("\n", 1)[-1]:
+                return  # comment lines at the very end of the input: no line follows, nothing to indent
             width = indent_width(_nl_indent(nl.value))
             if code_level is not None:
                 if width > code_level:
