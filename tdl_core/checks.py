@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Iterator
 import yaml
 
 from .diagnostics import Diagnostic, Related, Severity, diag
-from .model import CodeBlock, CompositeTask, Document, Robot
+from .model import CodeBlock, CompositeTask, Document
 from .text import Position, Range
 
 if TYPE_CHECKING:
@@ -406,21 +406,6 @@ def _check_cycles(ct: CompositeTask) -> list[Diagnostic]:
                 path.append(nxt)
                 stack.append((nxt, iter(sorted(edges.get(nxt, ())))))
     return []
-
-
-def capable_robots(ws: "Workspace", task) -> list[Robot]:
-    """Robots that implement every action of `task` with a matching number of arguments."""
-    result = []
-    for robot in ws.robots():
-        ok = True
-        for ref in task.actions:
-            action = robot.action(ref.name)
-            if action is None or not _accepts(action.arity, ref.argument_count):
-                ok = False
-                break
-        if ok:
-            result.append(robot)
-    return result
 
 
 def max_matching(options: list[list[str]]) -> int:

@@ -64,3 +64,30 @@ def test_same_yaml_twice_gives_the_same_diagnostics():
     text = "robot r:\n" + block.format(i=1) + block.format(i=2)
     ds = diagnostics(text)
     assert [(d.code, d.range.start.line) for d in ds] == [("TDL202", 3), ("TDL202", 6)]
+
+
+def test_the_indexed_capable_robots_are_those_that_implement_every_action_with_its_arity():
+    """Workspace.capable_robots (set intersections over an index) against the plain definition."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    import tempfile
+
+    from synthetic import make_workspace
+
+    from tdl_core import load_workspace
+
+    def plain(ws, task):
+        return [r for r in ws.robots()
+                if all((a := r.action(ref.name)) is not None and a.arity == ref.argument_count
+                       for ref in task.actions)]
+
+    with tempfile.TemporaryDirectory() as tmp:
+        make_workspace(tmp, robots=8, actions=10, composites=40, seed=3)
+        ws, errors = load_workspace([tmp])
+    assert not errors
+    tasks = [t for ct in ws.composite_tasks() for t in ct.tasks]
+    assert tasks and any(ws.capable_robots(t) for t in tasks) and any(len(plain(ws, t)) < 8 for t in tasks)
+    for t in tasks:
+        assert [r.name for r in ws.capable_robots(t)] == [r.name for r in plain(ws, t)]
