@@ -172,6 +172,7 @@ def _parse_fragment(text: str, start: str, base: int = 0) -> tuple[Tree, list[la
         return tree, list(post.problems)
 
 
+_ACTION_HEADER_RE = re.compile(r"[ \t\f]*simpleAction[ \t]+([A-Za-z_]\w*)[ \t]*\(([^()\n]*)\)")
 _HEADER_RE = re.compile(r"\s*(robot|compositeTask|task)\s+([A-Za-z_][\w\-]*)")
 
 
@@ -409,9 +410,19 @@ class _Builder:
         tree, failure = self._attempt(block, "robot_member")
         if tree is not None:
             return tree
-        header = self.text[self.lines[block.first].start:self.lines[block.first].end].strip()
+        line = self.lines[block.first]
+        header = self.text[line.start:line.end].strip()
         result = None
-        if header.startswith("PublishedData"):
+        m = _ACTION_HEADER_RE.match(self.text, line.start, line.end)
+        if m:
+            # A simple action whose header (or body) does not parse: keep its name and parameters, so
+            # that its error is the only one, not also every reference to it (TDL102).
+            params = [(p.group(), m.start(2) + p.start()) for p in re.finditer(r"[A-Za-z_]\w*", m.group(2))]
+            result = Tree("recovered_action", [
+                m.group(1), self.index.range(m.start(1), m.end(1)),
+                tuple(Parameter(n, self.index.range(o, o + len(n))) for n, o in params),
+                self.index.range(m.start(), m.end()), self._block_range(block)])
+        elif header.startswith("PublishedData"):
             head = self._try(block, "published_head_line", header_only=True)
             topics = []
             for child in self._line_children(block, "PublishedData needs at least one topic"):
@@ -474,6 +485,9 @@ class _Builder:
                 for tbase, t in m.children:
                     self.base = tbase
                     published.append(self._topic(t))
+            elif kind == "recovered_action":
+                action_name, action_range, params, header, whole_range = m.children
+                actions.append(SimpleAction(action_name, params, None, whole_range, action_range, header, name))
             elif kind == "setup":
                 setup = self._code(m.children[1], "python")
             elif kind == "simple_action":
