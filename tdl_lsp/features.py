@@ -231,6 +231,14 @@ def _sym(lines: Lines, name: str, kind: lsp.SymbolKind, rng: Range, sel: Range, 
                               children=children or [])
 
 
+def _keyword_above(lines: Lines, line: int, keyword: str) -> Range | None:
+    """The range of `keyword` on the header line of the block starting at `line`, if it is there."""
+    n = _header_above(lines, line)
+    text = lines.index.line_text(n)
+    col = len(text) - len(text.lstrip())
+    return Range(Position(n, col), Position(n, col + len(keyword))) if text.lstrip().startswith(keyword) else None
+
+
 def document_symbols(state: ServerState, uri: str) -> list[lsp.DocumentSymbol]:
     doc = state.ws.document(uri)
     if not doc:
@@ -244,8 +252,20 @@ def document_symbols(state: ServerState, uri: str) -> list[lsp.DocumentSymbol]:
         for n in r.ros_nodes:
             detail = "custom node" if n.is_custom else f'{n.package} "{n.executable}" as {n.node_name}'
             kids.append(_sym(lines, n.name, lsp.SymbolKind.Module, n.range, n.name_range, detail))
-        for t in r.published_data:
-            kids.append(_sym(lines, t.name, lsp.SymbolKind.Field, t.range, t.name_range, t.topic))
+        topics = [_sym(lines, t.name, lsp.SymbolKind.Field, t.range, t.name_range, t.topic) for t in r.published_data]
+        if r.published_data:
+            head = _keyword_above(lines, r.published_data[0].range.start.line, "PublishedData")
+            if head is not None:
+                kids.append(_sym(lines, "PublishedData", lsp.SymbolKind.Namespace,
+                                 Range(head.start, r.published_data[-1].range.end), head,
+                                 f"{len(topics)} topic(s)", topics))
+            else:
+                kids.extend(topics)
+        if r.setup is not None:
+            head = _keyword_above(lines, r.setup.first_line, "setup")
+            if head is not None:
+                kids.append(_sym(lines, "setup", lsp.SymbolKind.Constructor, Range(head.start, r.setup.range.end),
+                                 head, "imports and globals"))
         kids.sort(key=lambda s: (s.range.start.line, s.range.start.character))
         out.append(_sym(lines, r.name, lsp.SymbolKind.Class, r.range, r.name_range, "robot", kids))
     for ct in doc.composite_tasks:

@@ -26,7 +26,8 @@ async def test_document_symbols_of_a_robot_file(shared):
     syms = await doc_symbols(shared, TURTLE)
     assert all(isinstance(x, lsp.DocumentSymbol) for x in syms)  # hierarchical, not SymbolInformation
     assert tree(syms) == [("turtlebot", K.Class, (1, 6), [
-        ("lat", K.Field, (3, 2), []), ("lng", K.Field, (4, 2), []),
+        ("PublishedData", K.Namespace, (2, 1), [("lat", K.Field, (3, 2), []), ("lng", K.Field, (4, 2), [])]),
+        ("setup", K.Constructor, (6, 1), []),
         ("goTo", K.Function, (10, 14), []), ("jumpToGoal", K.Function, (15, 14), []),
         ("kickBall", K.Function, (18, 14), []), ("turnLeft", K.Function, (21, 14), []),
         ("odometry_source", K.Module, (24, 9), []), ("move_base", K.Module, (29, 9), []),
@@ -35,6 +36,8 @@ async def test_document_symbols_of_a_robot_file(shared):
     assert (robot.range.start.line, robot.range.end.line, robot.detail) == (1, 31, "robot")
     kids = {k.name: k for k in robot.children}
     assert kids["goTo"].detail == "goTo(lat, lng)"
+    assert (kids["PublishedData"].range.start.line, kids["PublishedData"].range.end.line) == (2, 4)
+    assert (kids["setup"].range.start.line, kids["setup"].range.end.line) == (6, 8)
     assert (kids["goTo"].range.start.line, kids["goTo"].range.end.line) == (10, 13)
     assert kids["move_base"].detail == 'move_base "move_base" as move_base_node'
     assert kids["odometry_source"].detail == "custom node"
