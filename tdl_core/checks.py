@@ -274,7 +274,7 @@ def check_composite(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:
 
 
 def check_composite_structure(ct: CompositeTask) -> list[Diagnostic]:
-    """TDL104/105/106/109: what a composite task says about itself; no robot is involved."""
+    """TDL104/105/106/109/110: what a composite task says about itself; no robot is involved."""
     out: list[Diagnostic] = []
     f = ct.file
     ids: dict[str, object] = {}
@@ -292,6 +292,13 @@ def check_composite_structure(ct: CompositeTask) -> list[Diagnostic]:
                 hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
                 out.append(diag("TDL104", f"after({after!r}) names no id in composite task {ct.name!r}{hint}",
                                 f, rng, data={"suggestions": close}))
+    params = {p.name for p in ct.parameters}
+    for _, ref in ct.refs():
+        for name, rng in zip(ref.positional, ref.positional_ranges):
+            if name not in params:
+                known = ", ".join(p.name for p in ct.parameters) or "none"
+                out.append(diag("TDL110", f"{name!r} is not a parameter of composite task {ct.name!r} "
+                                          f"(its parameters: {known})", f, rng))
     out.extend(_check_sync(ct))
     out.extend(_check_cycles(ct))
     return out
