@@ -125,6 +125,23 @@ def references(state: ServerState, uri: str, pos: Position, include_declaration:
     return []
 
 
+def highlights(state: ServerState, uri: str, pos: Position) -> list[lsp.DocumentHighlight]:
+    """The occurrences in this document of the action or id under the cursor: where it is defined
+    (Write) and where it is used (Read)."""
+    def here(locations) -> list[tuple[int, int, int, int]]:
+        return [(loc.range.start.line, loc.range.start.character, loc.range.end.line, loc.range.end.character)
+                for loc in locations if loc.uri == uri]
+
+    uses = here(references(state, uri, pos, include_declaration=False))
+    every = here(references(state, uri, pos, include_declaration=True))
+    out = []
+    for key in dict.fromkeys(every):
+        kind = lsp.DocumentHighlightKind.Read if key in uses else lsp.DocumentHighlightKind.Write
+        out.append(lsp.DocumentHighlight(range=lsp.Range(start=lsp.Position(line=key[0], character=key[1]),
+                                                         end=lsp.Position(line=key[2], character=key[3])), kind=kind))
+    return out
+
+
 def hover(state: ServerState, uri: str, pos: Position) -> lsp.Hover | None:
     doc = state.ws.document(uri)
     hit = doc and hit_at(doc, pos)

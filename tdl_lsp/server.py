@@ -322,6 +322,13 @@ def references(ls: TdlServer, params: lsp.ReferenceParams):
     return features.references(ls.state, uri, _pos(ls, uri, params.position), params.context.include_declaration)
 
 
+@server.feature(lsp.TEXT_DOCUMENT_DOCUMENT_HIGHLIGHT)
+@guarded(list)
+def document_highlight(ls: TdlServer, params: lsp.DocumentHighlightParams):
+    uri = params.text_document.uri
+    return features.highlights(ls.state, uri, _pos(ls, uri, params.position))
+
+
 @server.feature(lsp.TEXT_DOCUMENT_HOVER)
 @guarded(None)
 def hover(ls: TdlServer, params: lsp.HoverParams):

@@ -72,6 +72,22 @@ async def test_references_of_an_id(shared):
     assert await references(shared, TURTLE, "speed = ") == []
 
 
+async def test_document_highlights(shared):
+    async def marks(rel, needle, offset=0, nth=0):
+        got = await shared.client.text_document_document_highlight_async(lsp.DocumentHighlightParams(
+            text_document=shared.doc(rel), position=shared.pos(rel, needle, offset, nth)))
+        return sorted((h.range.start.line, h.range.start.character, h.range.end.character, h.kind) for h in got)
+
+    R, W = lsp.DocumentHighlightKind.Read, lsp.DocumentHighlightKind.Write
+    # an id and the after() that waits for it, in this file only; the id is where it is written
+    assert await marks(PLAY, 'after("1")', 7) == [(4, 17, 18, W), (8, 18, 19, R)]
+    # a reference: its other uses in this task file (the robot files are other documents)
+    assert await marks(PLAY, "goTo", nth=1) == [(3, 2, 6, R), (7, 2, 6, R)]
+    # two robots of one file implement goTo: both definitions are highlighted as written
+    assert await marks(TEAM, "goTo") == [(1, 17, 21, W), (11, 17, 21, W)]
+    assert await marks(TURTLE, "speed = ") == []
+
+
 # ----------------------------------------------------------------------------- hover
 
 
