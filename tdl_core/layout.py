@@ -209,17 +209,21 @@ def children(lines: list[Line], block: Block) -> list[Block]:
     if not inner:
         return []
     base = inner[0].indent
+    return _split(inner, lambda ln: ln.indent <= base or ln.indent <= header.indent)
+
+
+def _split(candidates: list[Line], starts_block) -> list[Block]:
+    """Cut non-blank lines into blocks, a new one at the first line and at each line `starts_block`."""
     result: list[Block] = []
-    start = None
-    prev_nonblank = None
-    for ln in inner:
-        if ln.indent <= base or ln.indent <= header.indent:
+    start = prev = None
+    for ln in candidates:
+        if start is None or starts_block(ln):
             if start is not None:
-                result.append(Block(start, prev_nonblank))
+                result.append(Block(start, prev))
             start = ln.number
-        prev_nonblank = ln.number
+        prev = ln.number
     if start is not None:
-        result.append(Block(start, prev_nonblank))
+        result.append(Block(start, prev))
     return result
 
 
@@ -250,18 +254,7 @@ def top_level(lines: list[Line]) -> list[Block]:
     if not nonblank:
         return []
     base = document_base(lines)
-    result: list[Block] = []
-    start = None
-    prev = None
-    for ln in nonblank:
-        if start is None or (ln.indent <= base and ln.item):
-            if start is not None:
-                result.append(Block(start, prev))
-            start = ln.number
-        prev = ln.number
-    if start is not None:
-        result.append(Block(start, prev))
-    return result
+    return _split(nonblank, lambda ln: ln.indent <= base and ln.item)
 
 
 # A line that certainly opens a code block (a subset of what TdlIndenter takes for one: the keyword
