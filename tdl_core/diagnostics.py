@@ -54,6 +54,7 @@ CODES: dict[str, tuple[Severity, str]] = {
     "TDL108": (Severity.WARNING, "composite task no team can fill"),
     "TDL109": (Severity.WARNING, "bad sync group"),
     "TDL110": (Severity.ERROR, "positional argument names no parameter"),
+    "TDL111": (Severity.INFORMATION, "no robot file in the workspace"),
     "TDL201": (Severity.ERROR, "Python syntax error"),
     "TDL202": (Severity.ERROR, "YAML error"),
     "TDL203": (Severity.ERROR, "invalid ROS 2 name"),

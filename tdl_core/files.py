@@ -6,6 +6,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from .project import workspace_files
 from .workspace import Workspace
 
 
@@ -21,7 +22,9 @@ def find_tdl_files(paths: list[str]) -> tuple[list[Path], list[LoadError]]:
     for p in paths:
         path = Path(p)
         if path.is_dir():
-            found = sorted(q for q in path.rglob("*.tdl") if q.is_file())
+            # the project file (tdl.toml / [tool.tdl]) says which files under a folder form the workspace
+            found, _ = workspace_files(path)
+            found = [Path(p, q.relative_to(os.path.abspath(p))) for q in found]  # as the caller named them
             if not found:
                 errors.append(LoadError(p, "no .tdl files in this folder"))
             files.extend(found)
