@@ -241,6 +241,9 @@ def check_document(doc: Document) -> list[Diagnostic]:
 
 # ---------------------------------------------------------------------------- cross-references
 
+_NEEDS_ROBOTS = frozenset({"TDL102", "TDL103", "TDL107", "TDL108"})
+
+
 def _accepts(action_arity: int, ref_count: int) -> bool:
     return action_arity == ref_count
 
@@ -255,6 +258,18 @@ def check_workspace(ws: "Workspace") -> list[Diagnostic]:
                 first = items[0]
                 out.append(diag("TDL101", f"{kind} {name!r} is defined more than once", dup.file, dup.name_range,
                                 related=(Related(first.file, first.name_range, "first definition"),)))
+    if not ws.robots():
+        # A task file checked without any robot file: one note, not a "no robot implements" per reference.
+        composites = ws.composite_tasks()
+        for ct in composites:
+            out.extend(d for d in ws.composite_diagnostics(ct) if d.code not in _NEEDS_ROBOTS)
+        refs = sum(1 for ct in composites for _ in ct.refs())
+        if refs:
+            first = composites[0]
+            out.append(diag("TDL111", f"no robot file in this workspace: the {refs} reference(s) to simple "
+                                      "actions are not checked (check the project's folder, or add its robot "
+                                      "files)", first.file, first.name_range))
+        return out
     for ct in ws.composite_tasks():
         out.extend(ws.composite_diagnostics(ct))
     # TDL301 unused actions (only meaningful when the workspace defines tasks at all)
@@ -277,9 +292,6 @@ def check_composite_structure(ct: CompositeTask) -> list[Diagnostic]:
     """TDL104/105/106/109/110: what a composite task says about itself; no robot is involved."""
     out: list[Diagnostic] = []
     f = ct.file
-_NEEDS_ROBOTS = frozenset({"TDL102", "TDL103", "TDL107", "TDL108"})
-
-
     ids: dict[str, object] = {}
     for _, ref in ct.refs():
         if ref.id is not None:
@@ -294,18 +306,6 @@ _NEEDS_ROBOTS = frozenset({"TDL102", "TDL103", "TDL107", "TDL108"})
                 close = difflib.get_close_matches(after, list(ids), n=3, cutoff=0.5)
                 hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
                 out.append(diag("TDL104", f"after({after!r}) names no id in composite task {ct.name!r}{hint}",
-    if not ws.robots():
-        # A task file checked without any robot file: one note, not a "no robot implements" per reference.
-        composites = ws.composite_tasks()
-        for ct in composites:
-            out.extend(d for d in ws.composite_diagnostics(ct) if d.code not in _NEEDS_ROBOTS)
-        refs = sum(1 for ct in composites for _ in ct.refs())
-        if refs:
-            first = composites[0]
-            out.append(diag("TDL111", f"no robot file in this workspace: the {refs} reference(s) to simple "
-                                      "actions are not checked (check the project's folder, or add its robot "
-                                      "files)", first.file, first.name_range))
-        return out
                                 f, rng, data={"suggestions": close}))
     params = {p.name for p in ct.parameters}
     for _, ref in ct.refs():
