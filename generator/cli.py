@@ -11,6 +11,7 @@ from tdl_core import Severity
 
 from .build import BuildResult, build
 from .viewmodel import Options
+from .writer import WriteError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -46,7 +47,11 @@ def run(args: argparse.Namespace) -> int:
         return 2
     options = Options(version=args.package_version, maintainer=args.maintainer, email=args.email,
                       license=args.license)
-    result = build(args.paths, args.out, clean=args.clean, options=options)
+    try:
+        result = build(args.paths, args.out, clean=args.clean, options=options)
+    except WriteError as e:  # the build was complete but could not be written: OUT is unchanged
+        print(f"tdl build: not built: {e} ({_display(args.out)} is unchanged)", file=sys.stderr)
+        return 2
     shown = [d for d in result.diagnostics if d.severity is not Severity.HINT]
     if not result.ok:
         if args.format == "json":

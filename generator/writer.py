@@ -64,14 +64,88 @@ def write_file(path: Path, data: bytes) -> bool:
     return True
 
 
+class WriteError(Exception):
+    """The build could not be written; nothing in the output folder was changed."""
+
+
+def _unchanged(path: Path, data: bytes) -> bool:
+    try:
+        return path.is_file() and path.stat().st_size == len(data) and path.read_bytes() == data
+    except OSError:
+        return False
+
+
+def _remove_tree(folder: Path) -> None:
+    for root, dirs, names in os.walk(folder, topdown=False):
+        for n in names:
+            try:
+                os.unlink(os.path.join(root, n))
+            except OSError:
+                pass
+        for d in dirs:
+            try:
+                os.rmdir(os.path.join(root, d))
+            except OSError:
+                pass
+    try:
+        os.rmdir(folder)
+    except OSError:
+        pass
+
+
 def write_tree(out: Path, files: dict[str, str], previous: list[str], clean: bool) -> WriteStats:
+    """Write the build all or nothing: every changed file is first written into a temporary folder
+    beside `out` (same file system); only when all of them are written are they moved into place
+    (a new `out` is the temporary folder renamed; into an existing one, each file is renamed over
+    its old version, which cannot fail for want of space or for a name too long, since the
+    temporary path was longer). A failure while writing removes the temporary folder, leaves `out`
+    as it was and raises `WriteError` naming the file."""
     stats = WriteStats()
+    changed: list[tuple[str, bytes]] = []
     for rel in sorted(files):
         data = files[rel].encode("utf-8")
-        if write_file(out / rel, data):
-            stats.written.append(rel)
-        else:
+        if _unchanged(out / rel, data):
             stats.unchanged.append(rel)
+        else:
+            changed.append((rel, data))
+    fresh = not out.exists()
+    if not fresh and not out.is_dir():
+        raise WriteError(f"{out} exists and is not a folder")
+    if changed:
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            staging = Path(tempfile.mkdtemp(prefix=f".{out.name[:40]}.tdl-", dir=out.parent))
+        except OSError as e:
+            raise WriteError(f"cannot write into {out.parent}: {e.strerror or e}") from None
+        try:
+            for rel, data in changed:
+                target = staging / rel
+                try:
+                    target.parent.mkdir(parents=True, exist_ok=True)
+                    with open(target, "wb") as f:
+                        f.write(data)
+                    os.chmod(target, 0o644)
+                except OSError as e:
+                    raise WriteError(f"cannot write {out / rel}: {e.strerror or e}") from None
+            if fresh:
+                os.chmod(staging, 0o755)
+                for root, dirs, _ in os.walk(staging):
+                    for d in dirs:
+                        os.chmod(os.path.join(root, d), 0o755)
+                os.rename(staging, out)
+            else:
+                for rel, _ in changed:
+                    (out / rel).parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(staging / rel, out / rel)
+        except WriteError:
+            _remove_tree(staging)
+            raise
+        except OSError as e:
+            _remove_tree(staging)
+            raise WriteError(f"cannot write into {out}: {e.strerror or e}") from None
+        if staging.exists():
+            _remove_tree(staging)
+        stats.written.extend(rel for rel, _ in changed)
     stale = sorted(set(previous) - set(files))
     for rel in stale:
         path = out / rel

@@ -14,6 +14,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("paths", nargs="+", metavar="PATH", help=".tdl files or folders (searched recursively)")
     p.add_argument("--format", choices=["text", "json"], default="text")
     p.add_argument("--no-hints", action="store_true", help="do not print hints (e.g. unused actions)")
+    p.add_argument("-v", "--verbose", action="store_true", help="print the traceback of an internal error")
 
 
 def display_path(path: str) -> str:

@@ -53,6 +53,28 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except RecursionError as e:  # input nested beyond what some stage can follow: not a bug report
+        return _internal_error(command, e, argv, "the input is nested too deeply")
+    except MemoryError as e:
+        return _internal_error(command, e, argv, "out of memory")
+    except Exception as e:  # noqa: BLE001 - a bug: one line (the traceback with -v), its own exit status
+        return _internal_error(command, e, argv)
+
+
+EXIT_INTERNAL_ERROR = 3
+"""Exit status of an internal error (1 means "errors found", 2 "bad input or usage")."""
+
+
+def _internal_error(command: str | None, error: BaseException, argv: list[str], what: str | None = None) -> int:
+    verbose = any(a in ("-v", "--verbose") for a in argv)
+    if verbose:
+        import traceback
+
+        traceback.print_exception(type(error), error, error.__traceback__, file=sys.stderr)
+    detail = what or f"{type(error).__name__}: {error}"
+    hint = "" if verbose else " (run with -v for the traceback)"
+    print(f"tdl {command or ''}: internal error: {detail}{hint}".replace("tdl : ", "tdl: "), file=sys.stderr)
+    return EXIT_INTERNAL_ERROR
 
 
 if __name__ == "__main__":

@@ -112,6 +112,8 @@ def load_parameters(block: CodeBlock) -> tuple[object, str | None, tuple[int, in
         return None, f"{e.problem or e.context or 'invalid YAML'}", where
     except yaml.YAMLError as e:
         return None, str(e), (0, 0)
+    except RecursionError:
+        return None, YAML_TOO_DEEP, (0, 0)
 
 
 @lru_cache(maxsize=4096)
@@ -126,7 +128,12 @@ def _yaml_problem(source: str) -> tuple[str | None, tuple[int, int] | None, bool
         return f"{e.problem or e.context or 'invalid YAML'}", where, False
     except yaml.YAMLError as e:
         return str(e), (0, 0), False
+    except RecursionError:  # PyYAML's parser and composer recurse once per nesting level
+        return YAML_TOO_DEEP, (0, 0), False
     return None, None, value is None or isinstance(value, dict)
+
+
+YAML_TOO_DEEP = "nested too deeply to be read"
 
 
 def check_yaml(block: CodeBlock, file: str) -> list[Diagnostic]:
@@ -194,6 +201,25 @@ def _duplicates(items, where: str, kind: str, f: str, out: list[Diagnostic]) -> 
             seen[item.name] = item
 
 
+MAX_FILE_NAME = 255
+"""Bytes in one file name (NAME_MAX of Linux and macOS file systems)."""
+# The longest file name `tdl build` derives from each kind of name (see generator/viewmodel.py):
+# launch/<robot>.launch.yaml, <package>/nodes/<node>.py, config/<node name>.yaml.
+_NAME_FILES = {"robot": ".launch.yaml", "rosNode": ".py", "node": ".yaml"}
+
+
+def _name_too_long(kind: str, name: str, file: str, rng) -> Diagnostic | None:
+    """TDL401 (the generator's code for names its packages cannot hold, reported by `tdl check` too):
+    a name whose generated file name would exceed `MAX_FILE_NAME` bytes."""
+    suffix = _NAME_FILES[kind]
+    size = len(name.encode("utf-8", "surrogatepass"))
+    limit = MAX_FILE_NAME - len(suffix)
+    if size <= limit:
+        return None
+    return Diagnostic("TDL401", Severity.ERROR, f"{kind} name is too long for the file `tdl build` makes of it "
+                      f"('…{suffix}'): {size} bytes, at most {limit}", file, rng)
+
+
 def check_document(doc: Document) -> list[Diagnostic]:
     """Per-document checks that need no other file: embedded code, ROS names, duplicates in a robot."""
     out: list[Diagnostic] = []
@@ -201,15 +227,25 @@ def check_document(doc: Document) -> list[Diagnostic]:
     for robot in doc.robots:
         if not NODE_NAME_RE.match(robot.name):
             out.append(diag("TDL203", f"robot name {robot.name!r} is not a valid ROS 2 namespace", f, robot.name_range))
+        too_long = _name_too_long("robot", robot.name, f, robot.name_range)
+        if too_long:
+            out.append(too_long)
+        for node in robot.ros_nodes:
+            too_long = (_name_too_long("rosNode", node.name, f, node.name_range) if node.is_custom else
+                        _name_too_long("node", node.node_name, f, node.node_name_range)
+                        if node.parameters is not None and node.node_name else None)
+            if too_long:
+                out.append(too_long)
         if robot.setup:
             out.extend(check_python(robot.setup, f))
         _duplicates(robot.simple_actions, f"in robot {robot.name!r}", "simple action", f, out)
         _duplicates(robot.ros_nodes, f"in robot {robot.name!r}", "ROS node", f, out)
         for action in robot.simple_actions:
-            names = [p.name for p in action.parameters]
-            for i, p in enumerate(action.parameters):
-                if p.name in names[:i]:
+            names: set[str] = set()
+            for p in action.parameters:
+                if p.name in names:
                     out.append(diag("TDL101", f"parameter {p.name!r} appears twice", f, p.range))
+                names.add(p.name)
             if action.code:
                 out.extend(check_python(action.code, f))
         for node in robot.ros_nodes:
@@ -333,7 +369,7 @@ def check_composite_references(ws: "Workspace", ct: CompositeTask) -> list[Diagn
             out.append(diag("TDL102", f"no robot implements simple action {ref.name!r}{hint}", f, ref.name_range,
                             data={"name": ref.name, "suggestions": close,
                                   "arguments": list(ref.positional) or [f"arg{i + 1}" for i in range(len(ref.args))]}))
-        elif not any(_accepts(a.arity, ref.argument_count) for _, a in impls):
+        elif not ws.implements(ref.name, ref.argument_count):
             sigs = sorted({f"{a.signature} in {r.name}" for r, a in impls})
             out.append(diag("TDL103", f"{ref.name!r} is given {ref.argument_count} argument(s), but every "
                                       f"implementation takes another number: {', '.join(sigs)}",
@@ -431,39 +467,97 @@ def _check_cycles(ct: CompositeTask) -> list[Diagnostic]:
 
 
 def max_matching(options: list[list[str]]) -> int:
-    """Size of a maximum matching of tasks (rows) to distinct robots (augmenting paths)."""
+    """Size of a maximum matching of tasks (rows) to distinct robots: Hopcroft-Karp, iterative (no
+    recursion however long an augmenting path is), O(E·√V), after a greedy start."""
+    n = len(options)
+    match_row: list[str | None] = [None] * n
     owner: dict[str, int] = {}
-
-    def augment(i: int, seen: set[str]) -> bool:
-        for r in options[i]:
-            if r in seen:
-                continue
-            seen.add(r)
-            if r not in owner or augment(owner[r], seen):
+    for i, opts in enumerate(options):  # greedy: most rows find a free robot at once
+        for r in opts:
+            if r not in owner:
                 owner[r] = i
-                return True
-        return False
-
-    return sum(1 for i in range(len(options)) if augment(i, set()))
+                match_row[i] = r
+                break
+    inf = n + 1
+    while True:
+        # BFS from the free rows: layers of rows reachable through alternating paths.
+        dist = [inf] * n
+        queue = [i for i in range(n) if match_row[i] is None]
+        for i in queue:
+            dist[i] = 0
+        found = False
+        head = 0
+        while head < len(queue):
+            i = queue[head]
+            head += 1
+            for r in options[i]:
+                j = owner.get(r)
+                if j is None:
+                    found = True
+                elif dist[j] == inf:
+                    dist[j] = dist[i] + 1
+                    queue.append(j)
+        if not found:
+            break
+        # DFS along the layers from each free row, with an explicit stack.
+        progress = False
+        pos = [0] * n
+        for root in range(n):
+            if match_row[root] is not None:
+                continue
+            stack = [root]
+            while stack:
+                i = stack[-1]
+                opts = options[i]
+                advanced = False
+                while pos[i] < len(opts):
+                    r = opts[pos[i]]
+                    pos[i] += 1
+                    j = owner.get(r)
+                    if j is None:
+                        # augment along the stack: each row takes the robot it went through
+                        for k in range(len(stack) - 1, -1, -1):
+                            row = stack[k]
+                            r_k = r if k == len(stack) - 1 else options[row][pos[row] - 1]
+                            owner[r_k] = row
+                            match_row[row] = r_k
+                        stack.clear()
+                        progress = advanced = True
+                        break
+                    if dist[j] == dist[i] + 1:
+                        stack.append(j)
+                        advanced = True
+                        break
+                if not advanced:
+                    dist[i] = inf  # a dead end for this phase
+                    stack.pop()
+        if not progress:
+            break
+    return sum(1 for r in match_row if r is not None)
 
 
 def _check_allocatable(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:
     out = []
     options = []
+    names_of: dict[int, list[str]] = {}  # tasks with the same actions share one robot list
     for task in ct.tasks:
         robots = ws.capable_robots(task)
-        options.append([r.name for r in robots])
+        names = names_of.get(id(robots))
+        if names is None:
+            names = names_of[id(robots)] = list(dict.fromkeys(r.name for r in robots))
+        options.append(names)
         # Only when each action on its own has an implementation taking its arguments (otherwise
         # TDL102 or TDL103 already says what is wrong).
-        if not robots and task.actions and all(any(_accepts(a.arity, r.argument_count)
-                                                   for _, a in ws.implementations(r.name))
-                                               for r in task.actions):
+        if not robots and task.actions and all(ws.implements(r.name, r.argument_count) for r in task.actions):
             out.append(diag("TDL107", f"no single robot implements every action of task {task.name!r} "
                                       f"({', '.join(sorted({r.name for r in task.actions}))})",
                             ct.file, task.name_range))
     if all(options) and ct.tasks:
         k = len(ct.tasks)
-        m = max_matching(options)
+        # A task that k robots can do always finds one free, whatever the others took (at most k-1):
+        # only the others need the matching.
+        narrow = [o for o in options if len(o) < k]
+        m = max_matching(narrow) + (k - len(narrow))
         if m < k:
             out.append(diag("TDL108", f"composite task {ct.name!r} needs {k} robots at once, but at most {m} "
                                       "distinct robots can fill its tasks", ct.file, ct.name_range))

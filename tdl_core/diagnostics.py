@@ -64,6 +64,8 @@ CODES: dict[str, tuple[Severity, str]] = {
 
 def diag(code: str, message: str, file: str, rng: Range, *, severity: Severity | None = None,
          related: tuple[Related, ...] = (), data: dict[str, Any] | None = None) -> Diagnostic:
+    if rng.end < rng.start:  # never end before the start, whatever the text (a last line of '\v', say)
+        rng = Range(rng.start, rng.start)
     return Diagnostic(code, severity or CODES[code][0], message, file, rng, related, data)
 
 

@@ -26,6 +26,7 @@ START_SYMBOLS = ["start", "robot_head_line", "robot_member", "published_head_lin
                  "composite_head_line", "task", "task_head_line", "action_ref"]
 
 _LAYOUT_TOKENS = frozenset({"_NL", "_INDENT", "_DEDENT"})
+MAX_SYNC_DIGITS = 18  # a sync group number fits a signed 64-bit integer
 
 
 def _positioned(node) -> bool:
@@ -310,13 +311,26 @@ class _Builder:
         line = self.lines[number]
         body = self.text[line.start:line.end]
         lead = len(body) - len(body.lstrip(" \t\f"))
-        return self.index.range(line.start + lead, line.start + len(body.rstrip()))
+        end = max(lead, len(body.rstrip(" \t\f\r")))  # (str.rstrip() would take a '\v' too)
+        return self.index.range(line.start + lead, line.start + end)
 
     def _reported_in(self, block: layout.Block, since: int) -> bool:
-        """Whether a diagnostic was recorded since `since`, or one of the stray lines' inside `block`."""
+        """Whether a diagnostic was recorded since `since`, or one of the stray lines' inside `block`.
+        The lines holding diagnostics are kept in a set, updated with the ones recorded since the last
+        call: asking once per block stays linear (scanning every diagnostic each time was quadratic in
+        a file with an error in every robot)."""
         if len(self.diagnostics) > since:
             return True
-        return any(block.first <= d.range.start.line <= block.last for d in self.diagnostics)
+        seen = getattr(self, "_diag_lines", None)
+        if seen is None or getattr(self, "_diag_scanned", 0) > len(self.diagnostics):
+            seen, self._diag_scanned = set(), 0
+            self._diag_lines = seen
+        for d in self.diagnostics[self._diag_scanned:]:
+            seen.add(d.range.start.line)
+        self._diag_scanned = len(self.diagnostics)
+        if len(seen) < block.last - block.first + 1:
+            return any(block.first <= line <= block.last for line in seen)
+        return any(line in seen for line in range(block.first, block.last + 1))
 
     def _misaligned(self, block: layout.Block) -> None:
         self.diagnostics.append(diag("TDL002", "unindent does not match any outer indentation level",
@@ -559,8 +573,14 @@ class _Builder:
                 fields["id"] = _unquote(opt.children[1])
                 fields["id_range"] = self.tok_range(opt.children[1])
             elif kind == "sync_opt":
-                fields["sync"] = int(opt.children[1])
+                digits = str(opt.children[1])
                 fields["sync_range"] = self.tree_range(opt)
+                if len(digits) > MAX_SYNC_DIGITS:  # int() refuses > 4300 digits; no group needs 19
+                    self.diagnostics.append(diag(
+                        "TDL001", f"sync group number too long ({len(digits)} digits; at most "
+                                  f"{MAX_SYNC_DIGITS})", self.file, self.tok_range(opt.children[1])))
+                else:
+                    fields["sync"] = int(digits)
             elif kind == "after_opt":
                 for s in opt.children[1:]:
                     if s is not None:
@@ -633,7 +653,18 @@ def dedent(raw: str) -> tuple[str, tuple[int, ...]]:
     return "\n".join(out), tuple(stripped)
 
 
+_LONE_CR = re.compile(r"\r(?!\n)")
+
+
+def normalize_line_breaks(text: str) -> str:
+    """`text` with every carriage return not followed by a newline turned into a newline: the same
+    length and offsets, and the line numbers an LSP client counts (it treats '\r' as a line end)."""
+    return _LONE_CR.sub("\n", text) if "\r" in text else text
+
+
 def parse_document(file: str, text: str) -> Document:
-    """Parse one document. Never raises on user input: problems are in `Document.diagnostics`."""
+    """Parse one document. Never raises on user input: problems are in `Document.diagnostics`.
+    A lone carriage return is a line break (as in LSP): it is read as '\n' (same offsets)."""
+    text = normalize_line_breaks(text)
     builder = _Builder(file, text)
     return builder.parse()

@@ -15,6 +15,7 @@ from . import checks
 from .diagnostics import Diagnostic, sort_key
 from .model import ActionRef, CompositeTask, Document, Robot, SimpleAction, Task
 from .incremental import IncrementalParser
+from .parser import normalize_line_breaks
 
 
 def _same(a: tuple, b: tuple) -> bool:
@@ -103,6 +104,7 @@ class _Index:
                     self.refs[name].extend(lst)
             self.composites_by_name, self.refs = dict(self.composites_by_name), dict(self.refs)
         self.capable_cache: dict[tuple, list[Robot]] = {}
+        self._robot_order: dict[int, int] | None = None
         self._previous = previous
         self._signatures: dict[str, tuple] = {}
         names = tuple(sorted(self.impls))
@@ -141,6 +143,13 @@ class _Index:
             self._signatures[name] = sig
         return sig
 
+    @property
+    def robot_order(self) -> dict[int, int]:
+        """Position of each robot (by identity) in `robots`."""
+        if self._robot_order is None:
+            self._robot_order = {id(r): i for i, r in enumerate(self.robots)}
+        return self._robot_order
+
     def release_previous(self) -> None:
         """Called when the next version exists, so that versions do not chain in memory."""
         self._previous = None
@@ -163,6 +172,7 @@ class Workspace:
 
     # ----- documents
     def set_document(self, file: str, text: str) -> Document:
+        text = normalize_line_breaks(text)  # CR-only line ends are line ends
         old = self._docs.get(file)
         if old is not None and old.text == text:
             return old
@@ -245,13 +255,23 @@ class Workspace:
         key = tuple((a.name, a.argument_count) for a in task.actions)
         cache = self._index.capable_cache
         if key not in cache:
-            names: set[str] | None = None
-            for k in set(key):
-                have = self._index.capability.get(k, set())
-                names = set(have) if names is None else names & have
-            names = names or set()
-            cache[key] = [r for r in self._index.robots if r.name in names]
+            sets = sorted((self._index.capability.get(k, frozenset()) for k in set(key)), key=len)
+            names: set[str] = set(sets[0]) if sets else set()
+            for have in sets[1:]:  # smallest first: each intersection costs the smaller set
+                if not names:
+                    break
+                names &= have
+            if len(names) * 8 < len(self._index.robots):  # a few names: look them up, keep list order
+                order = self._index.robot_order
+                found = [r for n in names for r in self._index.robots_by_name.get(n, ())]
+                cache[key] = sorted(found, key=lambda r: order[id(r)])
+            else:
+                cache[key] = [r for r in self._index.robots if r.name in names]
         return cache[key]
+
+    def implements(self, action: str, arity: int) -> bool:
+        """Whether some robot implements simple action `action` taking `arity` arguments."""
+        return (action, arity) in self._index.capability
 
     # ----- diagnostics
     def composite_diagnostics(self, ct: CompositeTask) -> list[Diagnostic]:

@@ -16,7 +16,7 @@ import sys
 from collections.abc import Sequence
 
 from .allocator import DEFAULT_TIME_LIMIT, METHODS, allocate
-from .instance import InstanceError, parse_instance
+from .instance import InstanceError, loads, parse_instance
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         # Python's json accepts NaN/Infinity; keep them as floats so the validator
         # rejects them with their exact location.
-        data = json.loads(text)
+        data = loads(text)  # strict: duplicate keys, huge integers and deep nesting are reported
         instance = parse_instance(data)
     except json.JSONDecodeError as error:
         print(f"tdl allocate: {args.instance}:{error.lineno}:{error.colno}: invalid JSON: {error.msg}", file=sys.stderr)

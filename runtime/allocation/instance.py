@@ -9,6 +9,7 @@ docs/allocation.md.  No file access here: ``cli.py`` reads the file.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -35,8 +36,85 @@ _COMPOSITE_KEYS = {"id": True, "name": True, "lat": True, "lng": True, "tasks": 
 _SUBTASK_KEYS = {"name": True, "actions": True}
 
 
+MAX_DEPTH = 64
+"""Arrays and objects nested deeper than this are refused before decoding (an instance needs 4)."""
+MAX_INT_DIGITS = 400
+"""Longer integer literals are kept as text (``_LongNumber``): no instance needs one, and Python's
+``int()`` refuses more than 4300 digits, ``float()`` overflows above 309."""
+
+
+class _Object(dict):
+    """A decoded JSON object that remembers the keys it saw more than once (reported by ``_object``)."""
+
+    duplicates: tuple[str, ...] = ()
+
+
+class _LongNumber(str):
+    """An integer literal too long to be a number here (reported where it is read)."""
+
+
+def _pairs(pairs: list[tuple[str, Any]]) -> _Object:
+    obj = _Object(pairs)
+    if len(obj) != len(pairs):
+        seen: set[str] = set()
+        obj.duplicates = tuple(dict.fromkeys(k for k, _ in pairs if k in seen or seen.add(k)))
+    return obj
+
+
+def _int(text: str) -> int | _LongNumber:
+    return _LongNumber(text) if len(text) > MAX_INT_DIGITS else int(text)
+
+
+def _nesting_problem(text: str) -> tuple[int, int] | None:
+    """(line, column), 1-based, of the first bracket nested deeper than ``MAX_DEPTH``, or None.
+    Checked before ``json.loads``, whose decoder recurses once per level (a RecursionError)."""
+    depth = 0
+    in_string = escaped = False
+    line, col = 1, 0
+    for ch in text:
+        col += 1
+        if ch == "\n":
+            line, col = line + 1, 0
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            if depth > MAX_DEPTH:
+                return line, col
+        elif ch in "]}":
+            depth -= 1
+    return None
+
+
+def loads(text: str) -> Any:
+    """Decode instance JSON strictly: a key twice in one object is remembered and reported (never
+    "the last one wins"), over-long integers stay text, deep nesting is a ``json.JSONDecodeError``.
+    Raises ``json.JSONDecodeError`` (with its position) on anything that is not JSON."""
+    if text.count("[") + text.count("{") > MAX_DEPTH:  # cheap pre-test: most files are shallow
+        where = _nesting_problem(text)
+        if where is not None:
+            line, col = where
+            lines = text.split("\n")
+            pos = sum(len(ln) + 1 for ln in lines[: line - 1]) + col - 1
+            raise json.JSONDecodeError(f"nested more than {MAX_DEPTH} levels deep", text, pos)
+    try:
+        return json.loads(text, object_pairs_hook=_pairs, parse_int=_int)
+    except RecursionError:  # should not happen after the depth test; never a traceback
+        raise json.JSONDecodeError("nested too deeply", text, 0) from None
+
+
 def _type_name(value: Any) -> str:
-    return {dict: "an object", list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(
+    if isinstance(value, _LongNumber):
+        return f"a number of {len(value.lstrip('-'))} digits"
+    return {dict: "an object", _Object: "an object", list: "an array", str: "a string", bool: "a boolean",
+            type(None): "null"}.get(
         type(value), "a number" if isinstance(value, (int, float)) else type(value).__name__
     )
 
@@ -45,6 +123,9 @@ def _object(value: Any, where: str, keys: dict[str, bool]) -> Mapping[str, Any]:
     """Check ``value`` is an object with exactly the allowed keys (True = required)."""
     if not isinstance(value, Mapping):
         raise InstanceError(f"{where}: must be an object, got {_type_name(value)}")
+    duplicates = getattr(value, "duplicates", ())
+    if duplicates:
+        raise InstanceError(f"{where}: key {duplicates[0]!r} appears more than once (which one is meant?)")
     for key in value:
         if key not in keys:
             allowed = ", ".join(sorted(keys))
@@ -62,7 +143,7 @@ def _array(value: Any, where: str) -> list[Any]:
 
 
 def _name(value: Any, where: str) -> str:
-    if not isinstance(value, str):
+    if not isinstance(value, str) or isinstance(value, _LongNumber):
         raise InstanceError(f"{where}: must be a string, got {_type_name(value)}")
     if not value.strip():
         raise InstanceError(f"{where}: must not be empty")
@@ -71,9 +152,15 @@ def _name(value: Any, where: str) -> str:
 
 def _coordinate(value: Any, where: str, limit: float) -> float:
     # bool is an int in Python; "lat": true is a mistake, not 1 degree.
+    if isinstance(value, _LongNumber):
+        raise InstanceError(f"{where}: must be between {-limit:g} and {limit:g}, got {_type_name(value)}")
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InstanceError(f"{where}: must be a number, got {_type_name(value)}")
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError:  # an integer beyond the float range (1 followed by 309 zeros)
+        raise InstanceError(f"{where}: must be between {-limit:g} and {limit:g}, got an integer of "
+                            f"{len(str(abs(value)))} digits") from None
     if not math.isfinite(number):
         raise InstanceError(f"{where}: must be a finite number, got {value!r}")
     if not -limit <= number <= limit:

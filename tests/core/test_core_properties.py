@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from tdl_core import LineIndex, Position, Workspace, parse_document
 from tdl_core.checks import all_code_blocks
+from tdl_core.parser import normalize_line_breaks
 
 HERE = Path(__file__).resolve().parent
 COMPAT = HERE.parents[1] / ".." / "shared" / "compat" / "original-tdl"
@@ -207,7 +208,8 @@ def test_edits_in_one_block_never_hide_diagnostics_of_others(edits):
         else:
             middle = middle[:pos] + chars + middle[pos + len(chars):]
     edited = text[:lo] + middle + text[hi:]
-    shift = middle.count("\n") - text[lo:hi].count("\n")
+    # (a lone '\r' is a line break too)
+    shift = normalize_line_breaks(edited).count("\n") - normalize_line_breaks(text).count("\n")
     ws = Workspace()
     ws.set_document("youbot.tdl", edited)
     found = {(d.code, d.range.start.line + 1, d.range.start.column + 1) for d in ws.all_diagnostics()}
