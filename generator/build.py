@@ -30,6 +30,23 @@ from .writer import MANIFEST, WriteStats, previous_files, write_tree
 WORKSPACE_DIR = "ros2_ws"
 MISSION_DIR = "mission"
 TEMPLATES = Path(__file__).parent / "templates"
+RUNTIME = Path(__file__).resolve().parent.parent / "runtime"
+VENDORED = "tdl_runtime"
+"""Every package carries the TDL runtime (runtime/, robot side) in <pkg>/tdl_runtime/, byte for byte."""
+VENDOR_SKIP = {"cli.py", "random_instances.py"}
+
+
+@lru_cache(maxsize=1)
+def runtime_files() -> tuple[tuple[str, str], ...]:
+    """(path relative to the runtime package, text) of the modules a robot runs: the runtime's own
+    modules and the allocation library (its command line and test helpers left out)."""
+    files = []
+    for path in sorted(RUNTIME.rglob("*.py")):
+        rel = path.relative_to(RUNTIME).as_posix()
+        if path.name in VENDOR_SKIP or "__pycache__" in rel:
+            continue
+        files.append((rel, path.read_text(encoding="utf-8")))
+    return tuple(files)
 
 
 @dataclass
@@ -118,6 +135,8 @@ def generate(ws: Workspace, root: Path, options: Options | None = None) -> Gener
         out["README.md"] = render("package/README.md.j2", ctx)
         out[f"{pkg}/__init__.py"] = render("package/pkg/__init__.py.j2", ctx)
         out[f"{pkg}/tdl_support.py"] = render("package/pkg/tdl_support.py.j2", ctx)
+        for rel, text in runtime_files():
+            out[f"{pkg}/{VENDORED}/{rel}"] = text
         out[f"{pkg}/task_allocation.py"] = render("package/pkg/task_allocation.py.j2", ctx)
         out[f"{pkg}/run_action.py"] = render("package/pkg/run_action.py.j2", ctx)
         if len(view.modules) > 1:

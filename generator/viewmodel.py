@@ -28,6 +28,11 @@ TOOL = "tdl build"
 BUNDLE_VERSION = 1
 RESERVED_EXECUTABLES = ("task_allocation", "run_action")
 TASK_ALLOCATION_NODE = "task_allocation"
+TASK_ALLOCATION_PARAMETERS = {
+    # the runtime's timings (docs/runtime.md), in seconds of the node's clock
+    "heartbeat_period": 0.25, "lost_timeout": 1.5, "election_delay": 0.75, "bid_window": 0.2,
+    "ack_timeout": 1.0, "action_timeout": 120.0, "max_attempts": 3, "allocation_method": "default",
+}
 BASE_DEPENDS = ("rclpy", "std_msgs", "nav_msgs")
 
 # Names the generated robot module defines itself: an action called so gets a trailing underscore.
@@ -359,8 +364,8 @@ def robot_view(robot: Robot, root: Path, options: Options, diagnostics: list[Dia
     entry_points = [f"task_allocation = {package}.task_allocation:main",
                     f"run_action = {package}.run_action:main"]
     executables = [{"name": "task_allocation",
-                    "what": "the task allocation module: runs setup:, publishes the action table and a "
-                            "heartbeat on /tdl/robots"},
+                    "what": "the task allocation module: runs setup:, then bids for, runs and (when "
+                            "elected) auctions the team's sub-tasks over /tdl/*"},
                    {"name": "run_action", "what": "runs setup: and one simple action: `run_action NAME [ARG ...]`"}]
     module_names: set[str] = {"__init__"}
     for n in robot.ros_nodes:
@@ -408,7 +413,7 @@ def robot_view(robot: Robot, root: Path, options: Options, diagnostics: list[Dia
         launch_nodes.append(_launch_node(n.name, n.executable, node_name, n.arguments, files, package))
         readme_nodes.append({"fq_name": f"/{ns}/{node_name}", "package": n.name, "executable": n.executable,
                              "note": f" (arguments `{n.arguments}`)" if n.arguments else ""})
-    ta_cfg = {f"/{ns}/{TASK_ALLOCATION_NODE}": {"ros__parameters": {"heartbeat_period": 1.0}}}
+    ta_cfg = {f"/{ns}/{TASK_ALLOCATION_NODE}": {"ros__parameters": dict(TASK_ALLOCATION_PARAMETERS)}}
     configs.append({"path": f"config/{TASK_ALLOCATION_NODE}.yaml", "fq_node": f"/{ns}/{TASK_ALLOCATION_NODE}",
                     "text": dump_yaml(ta_cfg).rstrip("\n"), "origin": " (the task allocation module)"})
     launch_nodes.append(_launch_node(package, "task_allocation", TASK_ALLOCATION_NODE, None,

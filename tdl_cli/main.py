@@ -15,6 +15,8 @@ SUBCOMMANDS = {
     "check": ("tdl_cli.check", "check .tdl files and folders and print diagnostics"),
     "build": ("generator.cli", "generate one ROS 2 package per robot and the mission bundle"),
     "allocate": ("runtime.allocation.cli", "allocate composite tasks of an instance to robots"),
+    "launch": ("tdl_cli.launch", "start robots as their generated launch descriptions declare"),
+    "mission": ("tdl_cli.mission", "submit, watch and cancel missions; show the team's status"),
     "sim": ("sim.cli", "build, then run the mission in the PyBullet simulation"),
 }
 

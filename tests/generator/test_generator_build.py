@@ -4,6 +4,7 @@ finds in the packages (package.xml, setup.py/cfg, launch files, parameter files,
 from __future__ import annotations
 
 import ast
+import importlib
 import json
 import os
 import shutil
@@ -18,6 +19,7 @@ from generator import build
 from generator_helpers import FIXTURES, FOOTBALL, run_build
 
 MINI = FIXTURES / "mini"
+runtime_files = importlib.import_module("generator.build").runtime_files
 
 
 def packages(out: Path) -> list[Path]:
@@ -57,7 +59,7 @@ def test_summary_idempotency_and_json(tmp_path):
     *warnings, summary = first.stdout.splitlines()
     assert warnings == ["tests/generator/fixtures/mini/alpha.tdl:45:1: warning: Parameters of controller: "
                         "'unused' has no value (ROS 2 parameters cannot be null): left out [TDL403]"]
-    assert summary.startswith("built 2 packages in ") and summary.endswith(f"→ {out}/ (34 file(s) written, 0 unchanged)")
+    assert summary.startswith("built 2 packages in ") and summary.endswith(f"→ {out}/ ({34 + 2 * len(runtime_files())} file(s) written, 0 unchanged)")
     files = [p for p in out.rglob("*") if p.is_file()]
     stamps = {p: p.stat().st_mtime_ns for p in files}
     second = run_build([MINI], out, "--format", "json")
@@ -335,6 +337,8 @@ def test_generated_python_fits_99_columns_outside_tdl_code(built):
     m = json.loads((built / "tdl-build.json").read_text())
     for p in built.rglob("*.py"):
         rel = p.relative_to(built).as_posix()
+        if "/tdl_runtime/" in rel:
+            continue  # the vendored runtime is the project's own code (ruff, 120 columns)
         user = {n for seg in m["source_map"].get(rel, ()) for n in range(seg["lines"][0], seg["lines"][1] + 1)}
         for i, line in enumerate(p.read_text().split("\n"), 1):
             assert i in user or len(line) <= 99, f"{rel}:{i} is {len(line)} columns"

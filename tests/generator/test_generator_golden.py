@@ -7,11 +7,14 @@ the diff (git diff tests/generator/golden) as you would review code.
 from __future__ import annotations
 
 import difflib
+import importlib
 import os
 import shutil
 from pathlib import Path
 
 from generator import build
+
+build_module = importlib.import_module("generator.build")  # the module (generator.build is the function)
 from generator_helpers import FIXTURES, GOLDEN
 
 PROJECT = FIXTURES / "mini"
@@ -21,8 +24,23 @@ UPDATE = os.environ.get("TDL_UPDATE_GOLDEN", "") not in ("", "0")
 
 
 def tree(folder: Path) -> dict[str, str]:
+    """Every file but the vendored runtime (a byte copy of runtime/, checked by the test below)."""
     return {p.relative_to(folder).as_posix(): p.read_text(encoding="utf-8")
-            for p in sorted(folder.rglob("*")) if p.is_file() and "__pycache__" not in p.parts}
+            for p in sorted(folder.rglob("*"))
+            if p.is_file() and "__pycache__" not in p.parts and build_module.VENDORED not in p.parts}
+
+
+def test_every_package_carries_the_runtime_byte_for_byte(tmp_path):
+    result = build([str(PROJECT)], tmp_path / "out")
+    assert result.ok
+    runtime = Path(build_module.__file__).resolve().parents[1] / "runtime"
+    expected = {p.relative_to(runtime).as_posix(): p.read_bytes() for p in runtime.rglob("*.py")
+                if "__pycache__" not in p.parts and p.name not in build_module.VENDOR_SKIP}
+    assert "agent.py" in expected and "allocation/allocator.py" in expected and "support.py" in expected
+    for pkg in ("alpha_tdl", "beta_tdl"):
+        vendored = tmp_path / "out" / "ros2_ws" / "src" / pkg / pkg / build_module.VENDORED
+        got = {p.relative_to(vendored).as_posix(): p.read_bytes() for p in vendored.rglob("*.py")}
+        assert got == expected, pkg
 
 
 def normalised(folder: Path) -> dict[str, str]:

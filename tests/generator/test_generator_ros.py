@@ -55,7 +55,8 @@ def test_task_allocation_reports_its_action_table_and_exits_cleanly_on_sigint(fo
     result = probe("listen", "pioneer3at", sourced(football_install, [str(exe)]), ros_process_env(ros_env))
     status = result.get("status")
     assert status, f"no status on /tdl/robots:\n{result['output']}"
-    assert status["schema"] == "tdl.robot/1" and status["state"] == "idle" and status["error"] is None
+    assert (status["schema"], status["version"]) == ("tdl.robot", 2)
+    assert status["state"] == "idle" and status["error"] is None
     assert status["node"] == "/pioneer3at/task_allocation" and status["package"] == "pioneer3at_tdl"
     assert [a["name"] for a in status["actions"]] == ["goTo", "moveForward", "moveBackwards", "turnLeft",
                                                       "turnRight", "moveToGoal", "moveToBall", "kickBall"]

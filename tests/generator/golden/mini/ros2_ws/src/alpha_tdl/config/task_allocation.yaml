@@ -2,4 +2,11 @@
 # Parameters of node /alpha/task_allocation (the task allocation module).
 /alpha/task_allocation:
   ros__parameters:
-    heartbeat_period: 1.0
+    heartbeat_period: 0.25
+    lost_timeout: 1.5
+    election_delay: 0.75
+    bid_window: 0.2
+    ack_timeout: 1.0
+    action_timeout: 120.0
+    max_attempts: 3
+    allocation_method: default

@@ -1,0 +1,226 @@
+"""The task allocation module on ROS 2: a thin rclpy layer around `agent.Agent`.
+
+It owns what the pure agent must not: topics and QoS, the node clock's timers, decoding (a
+malformed or unknown message is logged once per sender and reason, then dropped), the action
+runner's worker threads and their timeouts. Every time it hands the agent comes from the node's
+clock, so the module runs unchanged on simulated time (`use_sim_time:=true`).
+"""
+
+from __future__ import annotations
+
+import threading
+import uuid
+
+from . import protocol as P
+from .agent import Agent, CancelAction, Log, Publish, StartAction, Timings
+from .support import ActionRunner, Context, _shutdown, _spin, install_excepthook, report
+
+
+def _qos(latched: bool, depth: int):
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+# (topic, latched, publisher depth, subscription depth)
+TOPICS = {
+    P.ROBOTS: (True, 1, 500),
+    P.STATE: (True, 1, 10),
+    P.AUCTION: (False, 200, 200),
+    P.REPORTS: (False, 500, 500),
+    P.MISSIONS: (True, 100, 100),
+}
+
+
+class Dropper:
+    """Logs a rejected message once per (sender, reason) and counts the rest."""
+
+    def __init__(self, logger) -> None:
+        self.logger = logger
+        self.seen: dict[tuple[str, str], int] = {}
+
+    def __call__(self, topic: str, text: str, error: Exception) -> None:
+        key = (P.sender_of(text) if isinstance(text, str) else "?", str(error)[:200])
+        n = self.seen.get(key, 0)
+        self.seen[key] = n + 1
+        if n == 0:
+            self.logger.warning(f"dropped a message on {topic} from {key[0]}: {key[1]}")
+
+
+class TaskAllocationNode:
+    def __init__(self, module, node) -> None:
+        from std_msgs.msg import String
+
+        self.String = String
+        self.module = module
+        self.node = node
+        self.lock = threading.RLock()
+        self.context: Context = module.tdl
+        self.runner = ActionRunner(module)
+        p = node.declare_parameter
+        t = Timings(
+            heartbeat=float(p("heartbeat_period", 0.25).value),
+            lost=float(p("lost_timeout", 1.5).value),
+            election=float(p("election_delay", 0.75).value),
+            bid_window=float(p("bid_window", 0.2).value),
+            ack=float(p("ack_timeout", 1.0).value),
+            action=float(p("action_timeout", 120.0).value),
+            max_attempts=int(p("max_attempts", 3).value),
+        )
+        method = str(p("allocation_method", "default").value)
+        self.static_position = list(p("position", [0.0, 0.0, 0.0]).value)[:3]  # [lat, lng, set?]
+        self.agent = Agent(module.ROBOT_NAME, {n: tuple(ps) for n, (_, ps) in module.ACTIONS.items()},
+                           timings=t, method=method, package=module.PACKAGE,
+                           node_name=node.get_fully_qualified_name(), incarnation=uuid.uuid4().hex[:12])
+        self.drop = Dropper(node.get_logger())
+        self.pubs = {}
+        for topic, (latched, depth, sub_depth) in TOPICS.items():
+            self.pubs[topic] = node.create_publisher(String, topic, _qos(latched, depth))
+            node.create_subscription(String, topic, lambda m, topic=topic: self.on_message(topic, m.data),
+                                     _qos(latched, sub_depth))
+        self.action_token = 0
+        self.action_deadline = None
+        self._timed_out_token = None
+        self.timer = node.create_timer(0.05, self.on_tick)
+
+    def now(self) -> float:
+        return self.node.get_clock().now().nanoseconds * 1e-9
+
+    # ---------------------------------------------------------------- inputs
+    def on_message(self, topic: str, text: str) -> None:
+        try:
+            msg = P.decode(text, topic)
+        except P.ProtocolError as e:
+            self.agent.stats["dropped"] += 1
+            self.drop(topic, text, e)
+            return
+        with self.lock:
+            self.apply(self.agent.handle(topic, msg, self.now()))
+
+    def on_tick(self) -> None:
+        with self.lock:
+            now = self.now()
+            self._sense()
+            if self.action_deadline is not None and now > self.action_deadline:
+                self.action_deadline = None
+                self.context.cancel()
+                self.apply(self.agent.action_done(now, None, None, timed_out=True))
+                self.agent.action_running = True  # until the worker thread really returns
+                self._timed_out_token = self.action_token
+            self.apply(self.agent.tick(now))
+
+    def _sense(self) -> None:
+        """The robot's position for bidding: PublishedData lat/lng, else a `position` parameter."""
+        ctx = self.context
+        lat, lng = ctx.data("lat"), ctx.data("lng")
+        pos = None
+        try:
+            if lat is not None and lng is not None:
+                pos = (float(lat), float(lng))
+        except ValueError:
+            pos = None
+        if pos is None and len(self.static_position) >= 2 and any(self.static_position[:2]):
+            pos = (float(self.static_position[0]), float(self.static_position[1]))
+        if pos is not None and not (-90 <= pos[0] <= 90 and -180 <= pos[1] <= 180):
+            pos = None
+        self.agent.position = pos
+        pose = ctx.pose()
+        self.agent.pose = None if pose is None else {"x": pose.x, "y": pose.y, "yaw": pose.yaw}
+        self.agent.published = {name: {"topic": ctx.resolved(topic), "value": ctx.data(name)}
+                                for name, topic in ctx.published_data.items()}
+
+    # ---------------------------------------------------------------- effects
+    def apply(self, effects: list) -> None:
+        for e in effects:
+            if isinstance(e, Publish):
+                self.pubs[e.topic].publish(self.String(data=e.text))
+            elif isinstance(e, StartAction):
+                self._start(e)
+            elif isinstance(e, CancelAction):
+                self.context.cancel()
+            elif isinstance(e, Log):
+                log = self.node.get_logger()
+                {"info": log.info, "warn": log.warning, "error": log.error}[e.level](e.text)
+
+    def _start(self, e: StartAction) -> None:
+        self.action_token += 1
+        token = self.action_token
+        self.action_deadline = None if e.timeout is None or e.timeout <= 0 else self.now() + e.timeout
+        self.node.get_logger().info(f"action {e.name}{tuple(e.args)!r} started")
+
+        def done(result, error) -> None:
+            with self.lock:
+                if token == self._timed_out_token:
+                    self.agent.action_running = False  # the timed-out action finally returned
+                    return
+                if token != self.action_token:
+                    return
+                self.action_deadline = None
+                text = None if error is None else f"{type(error).__name__}: {error}"
+                self.node.get_logger().info(
+                    f"action {e.name} {'failed: ' + text if text else 'returned ' + repr(result)}")
+                self.apply(self.agent.action_done(self.now(), result, text))
+
+        try:
+            self.runner.start(e.name, tuple(str(a) if not isinstance(a, str) else a for a in e.args), done=done)
+        except Exception as ex:  # cannot even start: report as a failure
+            done(None, ex)
+
+    def stop(self) -> None:
+        with self.lock:
+            self.apply(self.agent.stop(self.now()))
+
+
+def run_task_allocation(module, args=None) -> int:
+    """The task allocation module of a robot: setup:, then membership, bidding, execution and,
+    when elected, the auctioneer. Exits 0 on SIGINT/SIGTERM, after telling the others."""
+    import signal
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    install_excepthook()
+    rclpy.init(args=args)
+    node = rclpy.create_node("task_allocation", namespace=module.ROBOT_NAME)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    context: Context = module.tdl
+    context.attach(node, module)
+    stopping = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stopping.set())
+    tan = None
+    try:
+        tan = TaskAllocationNode(module, node)
+        context._ensure_odometry()
+        context._subscribe_data()
+
+        def setup() -> None:
+            try:
+                module.setup()
+            except BaseException as e:
+                with tan.lock:
+                    tan.agent.ready(False, f"setup: {type(e).__name__}: {e}")
+                report(context, e, f"setup of robot {module.ROBOT_NAME}")
+            else:
+                with tan.lock:
+                    tan.agent.ready(True)
+                node.get_logger().info(f"robot {module.ROBOT_NAME}: {len(module.ACTIONS)} simple action(s) "
+                                       f"ready: " + ", ".join(module.ACTIONS))
+
+        threading.Thread(target=setup, name="tdl-setup", daemon=True).start()
+        try:
+            _spin(executor, rclpy, stopping)
+        except KeyboardInterrupt:
+            pass
+    finally:
+        if tan is not None and rclpy.ok():
+            try:
+                tan.stop()
+                executor.spin_once(timeout_sec=0.05)
+            except Exception:
+                pass
+        context.stop()
+        _shutdown(executor, node, rclpy)
+    return 0
+

@@ -1,0 +1,497 @@
+"""Robot-side support of a TDL robot package: the action contract, the source map, the executables.
+
+This is an ordinary module of the TDL runtime (`runtime/support.py`, tested as Python). `tdl build`
+vendors the runtime into every package it writes (`<pkg>/tdl_runtime/`, byte for byte), so a robot
+needs ROS 2 (rclpy, std_msgs, nav_msgs) and numpy/scipy (the auctioneer's allocation) and nothing of
+the TDL toolchain. rclpy is imported only when an executable starts: the generated modules can be
+imported, and their actions called, without ROS.
+
+The action contract (docs/generator.md): the robot's `setup:` code, its simple actions and its
+custom `rosNode`s see these module globals:
+
+    tdl         the Context below: tdl.robot_name, tdl.node, tdl.logger, tdl.cancelled(), tdl.ok(),
+                tdl.sleep(s), tdl.check(), tdl.pose(), tdl.wait_for_pose(t), tdl.odometry(),
+                tdl.publish(name, value), tdl.data(name)
+    node        the rclpy node, in the robot's namespace (relative topics such as "cmd_vel" resolve
+                to /<robot>/cmd_vel)
+    logger      node.get_logger()
+    robot_name  the robot's name, as in the .tdl file
+
+Simple actions run one at a time, in a worker thread (never on the executor thread), so they may
+block: the executor keeps delivering callbacks (odometry, subscriptions made in setup) meanwhile.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import os
+import sys
+import threading
+import time
+import traceback
+from collections import namedtuple
+
+
+Pose = namedtuple("Pose", "x y yaw stamp")
+"""The latest pose from the robot's `odom` topic: metres and radians in the odometry frame, and the
+message's time stamp in seconds."""
+
+
+class Cancelled(Exception):
+    """Raised by `tdl.check()` when the running action has been cancelled."""
+
+
+def yaw_of(q) -> float:
+    """The yaw (rotation about z) of a geometry_msgs/Quaternion, in radians."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+class Context:
+    """What setup:, simple actions and custom nodes see as `tdl`."""
+
+    def __init__(self, robot_name: str, published_data: dict | None = None) -> None:
+        self.robot_name = robot_name
+        self.published_data = dict(published_data or {})  # name -> topic, from PublishedData:
+        self.node = None
+        self.logger = None
+        self._cancel = threading.Event()
+        self._stopping = threading.Event()
+        self._lock = threading.Lock()
+        self._pose = None
+        self._odom = None
+        self._pose_seen = threading.Event()
+        self._data: dict[str, str] = {}
+        self._publishers: dict[str, object] = {}
+        self._odom_sub = None
+        self._data_subs: dict[str, object] = {}
+
+    # ---------------------------------------------------------------- set up by the executables
+    def attach(self, node, *modules) -> None:
+        """Give the context its node, and bind `node` and `logger` in the generated modules."""
+        self.node = node
+        self.logger = node.get_logger()
+        for m in modules:
+            m.tdl = self
+            m.node = node
+            m.logger = self.logger
+
+    def cancel(self) -> None:
+        """Ask the running action to stop: `cancelled()` turns true, `sleep()` returns at once."""
+        self._cancel.set()
+
+    def stop(self) -> None:
+        self._stopping.set()
+        self._cancel.set()
+
+    def _begin_action(self) -> None:
+        if not self._stopping.is_set():
+            self._cancel.clear()
+
+    # ---------------------------------------------------------------- the contract
+    def cancelled(self) -> bool:
+        """True once the running action is cancelled (or the robot shuts down): stop soon."""
+        return self._cancel.is_set()
+
+    def ok(self) -> bool:
+        """False once cancelled or shut down: `while tdl.ok(): ...` is the usual action loop."""
+        if self._cancel.is_set():
+            return False
+        if self.node is not None:
+            try:
+                return self.node.context.ok()
+            except Exception:  # the node is gone
+                return False
+        return True
+
+    def sleep(self, seconds: float) -> bool:
+        """Sleep `seconds`, returning early if cancelled. True if it slept the whole time."""
+        return not self._cancel.wait(max(0.0, float(seconds)))
+
+    def check(self) -> None:
+        """Raise `Cancelled` if the running action has been cancelled."""
+        if self._cancel.is_set():
+            raise Cancelled(f"action of robot {self.robot_name!r} cancelled")
+
+    def pose(self):
+        """The latest `Pose(x, y, yaw, stamp)` from the robot's `odom` topic, or None before the
+        first nav_msgs/Odometry message."""
+        self._ensure_odometry()
+        with self._lock:
+            return self._pose
+
+    def odometry(self):
+        """The latest nav_msgs/Odometry message itself (or None)."""
+        self._ensure_odometry()
+        with self._lock:
+            return self._odom
+
+    def wait_for_pose(self, timeout: float | None = None):
+        """Wait until a pose is known (or `timeout` seconds, or cancellation); returns `pose()`."""
+        self._ensure_odometry()
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not self._pose_seen.is_set() and not self._cancel.is_set():
+            left = 0.05 if deadline is None else min(0.05, deadline - time.monotonic())
+            if left <= 0:
+                break
+            self._pose_seen.wait(left)
+        return self.pose()
+
+    def publish(self, name: str, value) -> None:
+        """Publish `value` as text (std_msgs/String) on the topic of PublishedData entry `name`."""
+        if name not in self.published_data:
+            raise KeyError(f"robot {self.robot_name!r} declares no PublishedData entry {name!r} "
+                           f"(it has: {', '.join(sorted(self.published_data)) or 'none'})")
+        if self.node is None:
+            raise RuntimeError("tdl.publish() needs the robot's node: "
+                               "call it from setup:, an action or a node")
+        from std_msgs.msg import String
+
+        with self._lock:
+            pub = self._publishers.get(name)
+            if pub is None:
+                pub = self.node.create_publisher(String, self.published_data[name], 10)
+                self._publishers[name] = pub
+        pub.publish(String(data=str(value)))
+
+    def data(self, name: str):
+        """The latest text seen on PublishedData entry `name` (the task allocation module
+        subscribes to every entry)."""
+        with self._lock:
+            return self._data.get(name)
+
+    # ---------------------------------------------------------------- subscriptions
+    def _ensure_odometry(self) -> None:
+        if self._odom_sub is not None or self.node is None:
+            return
+        try:
+            from nav_msgs.msg import Odometry
+        except ImportError:  # no nav_msgs here: no pose, but everything else works
+            return
+        with self._lock:
+            if self._odom_sub is None:
+                self._odom_sub = self.node.create_subscription(Odometry, "odom", self._on_odom, 10)
+
+    def _on_odom(self, msg) -> None:
+        p = msg.pose.pose
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        with self._lock:
+            self._odom = msg
+            self._pose = Pose(p.position.x, p.position.y, yaw_of(p.orientation), stamp)
+        self._pose_seen.set()
+
+    def _subscribe_data(self) -> None:
+        from std_msgs.msg import String
+
+        for name, topic in self.published_data.items():
+            if name not in self._data_subs:
+                self._data_subs[name] = self.node.create_subscription(
+                    String, topic, lambda msg, name=name: self._on_data(name, msg), 10)
+
+    def _on_data(self, name: str, msg) -> None:
+        with self._lock:
+            self._data[name] = msg.data
+
+    def resolved(self, topic: str) -> str:
+        if self.node is not None:
+            try:
+                return self.node.resolve_topic_name(topic)
+            except Exception:
+                pass
+        return topic if topic.startswith("/") else f"/{self.robot_name}/{topic}"
+
+
+# -------------------------------------------------------------------- star imports
+
+def import_star(module_name: str, namespace: dict) -> None:
+    """`from module_name import *` into `namespace` (a top-level star import of a setup: or node
+    block, which the generator wraps in a function, where Python does not allow it)."""
+    mod = importlib.import_module(module_name)
+    names = getattr(mod, "__all__", None)
+    if names is None:
+        names = [n for n in vars(mod) if not n.startswith("_")]
+    for n in names:
+        namespace[n] = getattr(mod, n)
+
+
+# -------------------------------------------------------------------- the source map
+
+_source_maps: list[tuple[str, str, dict]] = []
+"""(package folder, project root, SOURCE_MAP) of every generated package that registered its map."""
+
+
+def use_source_map(package_dir: str, project_root: str, source_map: dict) -> None:
+    """Register a generated package's source map (its `tdl_support.py` does, at import)."""
+    entry = (os.path.realpath(package_dir), project_root, source_map)
+    if entry[0] not in [e[0] for e in _source_maps]:
+        _source_maps.append(entry)
+
+
+def source_location(filename: str, lineno: int):
+    """The `.tdl` (file, line, element) of a line of a generated module of a registered package."""
+    if not filename or not lineno:
+        return None
+    real = os.path.realpath(filename)
+    for package_dir, root, files in _source_maps:
+        if not real.startswith(package_dir + os.sep):
+            continue
+        rel = os.path.relpath(real, package_dir).replace(os.sep, "/")
+        for first, last, tdl_file, tdl_line, element in files.get(rel, ()):
+            if first <= lineno <= last:
+                path = os.path.join(root, tdl_file) if root else tdl_file
+                return path, tdl_line + (lineno - first), element
+    return None
+
+
+def _translate(te: traceback.TracebackException, seen: set) -> None:
+    if id(te) in seen:
+        return
+    seen.add(id(te))
+    frames = []
+    for fs in te.stack:
+        loc = source_location(fs.filename, fs.lineno)
+        if loc is None:
+            frames.append(fs)
+            continue
+        path, line, element = loc
+        generated = f"{os.path.basename(fs.filename)}:{fs.lineno}"
+        name = f"{fs.name} [{element}, generated {generated}]"
+        frames.append(traceback.FrameSummary(path, line, name, lookup_line=False,
+                                             line=(fs.line or "").strip()))
+    te.stack = traceback.StackSummary.from_list(frames)
+    for nxt in (te.__cause__, te.__context__):
+        if nxt is not None:
+            _translate(nxt, seen)
+    for sub in getattr(te, "exceptions", None) or ():
+        _translate(sub, seen)
+
+
+def format_exception(exc: BaseException) -> str:
+    """The traceback of `exc`, each frame of generated code shown at its `.tdl` file and line."""
+    te = traceback.TracebackException(type(exc), exc, exc.__traceback__)
+    _translate(te, set())
+    return "".join(te.format())
+
+
+def _excepthook(exc_type, exc, tb) -> None:
+    if exc is None:
+        return
+    if exc.__traceback__ is None:
+        exc = exc.with_traceback(tb)
+    sys.stderr.write(format_exception(exc))
+
+
+def _thread_excepthook(args) -> None:
+    if args.exc_type is SystemExit:
+        return
+    name = args.thread.name if args.thread is not None else "?"
+    sys.stderr.write(f"Exception in thread {name}:\n")
+    _excepthook(args.exc_type, args.exc_value, args.exc_traceback)
+
+
+def install_excepthook() -> None:
+    """Uncaught exceptions (main thread and other threads) print `.tdl` locations."""
+    sys.excepthook = _excepthook
+    threading.excepthook = _thread_excepthook
+
+
+def report(context: Context, exc: BaseException, what: str) -> None:
+    text = f"{what} failed:\n{format_exception(exc)}"
+    if context.logger is not None:
+        context.logger.error(text.rstrip())
+    else:
+        sys.stderr.write(text)
+
+
+# -------------------------------------------------------------------- running actions
+
+class ActionRunner:
+    """Runs the robot's simple actions one at a time, each in a daemon worker thread."""
+
+    def __init__(self, module) -> None:
+        self.module = module
+        self.context: Context = module.tdl
+        self._lock = threading.Lock()
+        self.current: str | None = None
+        self.last_error: str | None = None
+
+    def table(self) -> list[dict]:
+        return [{"name": name, "parameters": list(params)}
+                for name, (_, params) in self.module.ACTIONS.items()]
+
+    def call(self, name: str, args=()):
+        """Run action `name` with `args` in the calling thread; return what it returns."""
+        if name not in self.module.ACTIONS:
+            raise KeyError(f"robot {self.context.robot_name!r} has no simple action {name!r}")
+        function, params = self.module.ACTIONS[name]
+        if len(args) != len(params):
+            raise TypeError(f"{name}({', '.join(params)}) takes {len(params)} argument(s), "
+                            f"{len(args)} given")
+        with self._lock:
+            if self.current is not None:
+                raise RuntimeError(f"robot {self.context.robot_name!r} is busy "
+                                   f"with {self.current!r}")
+            self.current = name
+        self.context._begin_action()
+        try:
+            return function(*args)
+        finally:
+            with self._lock:
+                self.current = None
+
+    def start(self, name: str, args=(), done=None) -> threading.Thread:
+        """Run action `name` in a new worker thread; `done(result, exception)` is called after."""
+        def work() -> None:
+            result, error = None, None
+            try:
+                result = self.call(name, args)
+            except BaseException as e:  # reported, never lost in the thread
+                error = e
+                self.last_error = f"{type(e).__name__}: {e}"
+                report(self.context, e, f"simple action {name}")
+            if done is not None:
+                done(result, error)
+
+        t = threading.Thread(target=work, name=f"tdl-action-{name}", daemon=True)
+        t.start()
+        return t
+
+
+# -------------------------------------------------------------------- the executables
+
+def _spin(executor, rclpy, until: threading.Event | None = None) -> None:
+    from rclpy.executors import ExternalShutdownException
+
+    try:
+        while rclpy.ok() and not (until is not None and until.is_set()):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+
+
+def _shutdown(executor, node, rclpy) -> None:
+    try:
+        executor.shutdown(timeout_sec=1.0)
+    except Exception:
+        pass
+    try:
+        node.destroy_node()
+    except Exception:
+        pass
+    rclpy.try_shutdown()
+
+
+def action_call_problem(module, name: str, argc: int) -> str | None:
+    """Why `name` with `argc` arguments cannot be called on this robot (one line), or None."""
+    if name not in module.ACTIONS:
+        import difflib
+
+        close = difflib.get_close_matches(name, list(module.ACTIONS), n=1, cutoff=0.6)
+        if not close:
+            close = [n for n in module.ACTIONS if n.lower() == name.lower()]
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        return (f"robot {module.ROBOT_NAME!r} has no simple action {name!r}{hint} "
+                f"(it has: {', '.join(module.ACTIONS) or 'none'})")
+    params = module.ACTIONS[name][1]
+    if argc != len(params):
+        return f"{name}({', '.join(params)}) takes {len(params)} argument(s), {argc} given"
+    return None
+
+
+def action_failed(result) -> bool:
+    """An action fails when it returns False (the examples' `return drive_to(x, y)`)."""
+    return result is False
+
+
+def run_action(module, args=None) -> int:
+    """`run_action NAME [ARG ...]`: run setup:, then one simple action, and exit: 0 when it
+    completed, 1 if it raised (its traceback shows the .tdl lines) or returned False, 2 for an
+    unknown action or a wrong argument count (one line, no traceback). `--list` prints the table."""
+    argv_all = list(sys.argv if args is None else args)
+    argv = [a for a in argv_all[1:]]
+    if "--ros-args" in argv:
+        argv = argv[:argv.index("--ros-args")]
+    if not argv or argv[0] in ("-h", "--help"):
+        sys.stdout.write("usage: run_action NAME [ARG ...] | --list\n")
+        return 0 if argv else 2
+    if argv[0] == "--list":
+        sys.stdout.write("\n".join(f"{name}({', '.join(params)})"
+                                   for name, (_, params) in module.ACTIONS.items()) + "\n")
+        return 0
+    problem = action_call_problem(module, argv[0], len(argv) - 1)
+    if problem is not None:
+        sys.stderr.write(f"run_action: {problem}\n")
+        return 2
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    install_excepthook()
+    rclpy.init(args=argv_all)
+    node = rclpy.create_node("run_action", namespace=module.ROBOT_NAME)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    context: Context = module.tdl
+    context.attach(node, module)
+    stop = threading.Event()
+    spinner = threading.Thread(target=_spin, args=(executor, rclpy, stop), name="tdl-executor",
+                               daemon=True)
+    spinner.start()
+    code = 0
+    try:
+        try:
+            module.setup()
+        except BaseException as e:
+            sys.stderr.write(f"setup of robot {module.ROBOT_NAME} failed:\n{format_exception(e)}")
+            return 1
+        try:
+            result = ActionRunner(module).call(argv[0], tuple(argv[1:]))
+        except KeyboardInterrupt:
+            code = 130
+        except BaseException as e:
+            sys.stderr.write(f"simple action {argv[0]} failed:\n{format_exception(e)}")
+            code = 1
+        else:
+            if action_failed(result):
+                sys.stderr.write(f"simple action {argv[0]} failed: it returned False\n")
+                code = 1
+            elif result is not None:
+                sys.stdout.write(f"{result!r}\n")
+        return code
+    finally:
+        context.stop()
+        stop.set()
+        spinner.join(timeout=2.0)
+        _shutdown(executor, node, rclpy)
+
+
+def run_node(module, node_name: str, args=None) -> int:
+    """A custom rosNode: create its node, then run its code in a worker thread while the executor
+    spins; when the code returns, the node keeps spinning its callbacks until shutdown. Exits 1 if
+    the code raised (its traceback shows the .tdl lines)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    install_excepthook()
+    rclpy.init(args=args)
+    node = rclpy.create_node(node_name, namespace=module.ROBOT_NAME)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    context: Context = module.tdl
+    context.attach(node, module)
+    failed = threading.Event()
+
+    def work() -> None:
+        try:
+            module.run()
+        except BaseException as e:
+            report(context, e, f"rosNode {node_name} of robot {module.ROBOT_NAME}")
+            failed.set()
+
+    try:
+        threading.Thread(target=work, name=f"tdl-node-{node_name}", daemon=True).start()
+        _spin(executor, rclpy, failed)
+    finally:
+        context.stop()
+        _shutdown(executor, node, rclpy)
+    return 1 if failed.is_set() else 0
