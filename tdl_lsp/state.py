@@ -17,6 +17,7 @@ from pygls.uris import from_fs_path
 
 from tdl_core import Diagnostic, Range, Severity, Workspace
 from tdl_core.files import read_text
+from tdl_core.project import in_workspace, workspace_files
 from tdl_core.text import LineIndex, Position
 
 log = logging.getLogger("tdl_lsp")
@@ -94,6 +95,7 @@ class ServerState:
         self.markdown_hover = True  # what the client renders (set from its capabilities)
         self.markdown_completion = True
         self.snippets = True
+        self.python_warnings = True  # TDL204 in open documents (off if jedi/pyflakes are missing)
 
     @property
     def ws(self) -> Workspace:
@@ -149,15 +151,23 @@ class ServerState:
         self._lines.pop(uri, None)
 
     def index_folder(self, folder: str) -> int:
+        """Index the workspace's files under `folder`: those the project file (tdl.toml or
+        [tool.tdl]) names, exactly as `tdl check` finds them (tdl_core.project)."""
         count = 0
-        for root, dirs, files in os.walk(folder):
-            dirs[:] = sorted(d for d in dirs if not d.startswith(".") and d not in ("node_modules", "build", "install", "log"))
-            for name in sorted(files):  # a stable order: definitions and symbols come out the same every run
-                if name.endswith(".tdl"):
-                    uri = path_to_uri(os.path.join(root, name))
-                    if uri not in self.open and self.load_from_disk(uri):
-                        count += 1
+        files, _ = workspace_files(folder)
+        for path in files:  # sorted: definitions and symbols come out the same every run
+            uri = path_to_uri(path)
+            if uri not in self.open and self.load_from_disk(uri):
+                count += 1
         return count
+
+    def in_workspace(self, uri: str) -> bool:
+        """Whether a file that appeared on disk belongs to the workspace of one of the roots (an
+        open document always does)."""
+        path = uri_to_path(uri)
+        if uri in self.open or path is None or not self.roots:
+            return True
+        return any(in_workspace(root, path) for root in filter(None, map(uri_to_path, self.roots)))
 
     def forget_folder(self, folder: str) -> None:
         """Drop the documents under a folder that left the workspace, unless an editor has them open
@@ -186,7 +196,19 @@ class ServerState:
 
     def diagnostics_for(self, uri: str) -> list[lsp.Diagnostic]:
         lines = self.lines(uri)
-        return [self.lsp_diagnostic(d, lines) for d in self.ws.diagnostics(uri).get(uri, [])]
+        return [self.lsp_diagnostic(d, lines) for d in self.file_diagnostics(uri)]
+
+    def file_diagnostics(self, uri: str, core: list[Diagnostic] | None = None) -> list[Diagnostic]:
+        """The core's diagnostics of a file, plus, for a document open in the editor, the Python
+        warnings of its code blocks (TDL204, tdl_lsp.python_code: pyflakes on the virtual modules)."""
+        diags = self.ws.diagnostics(uri).get(uri, []) if core is None else core
+        if uri in self.open and self.python_warnings:
+            from . import python_code
+
+            extra = python_code.lint_document(self.ws.document(uri))
+            if extra:
+                diags = sorted(diags + extra, key=lambda d: (d.range.start, d.range.end, d.code))
+        return diags
 
     def changed_diagnostics(self, force=()) -> dict[str, list[lsp.Diagnostic]]:
         """Diagnostics of every file whose set differs from what was last published, and of the
@@ -194,6 +216,7 @@ class ServerState:
         out = {}
         all_diags = self.ws.diagnostics()
         for uri, diags in all_diags.items():
+            diags = self.file_diagnostics(uri, diags)
             key = [(d.code, d.message, d.range, d.severity) for d in diags]
             if self.published.get(uri) != key or uri in force:
                 self.published[uri] = key

@@ -21,7 +21,7 @@ async def test_initialize_announces_every_feature(session):
     assert caps.position_encoding == lsp.PositionEncodingKind.Utf16
     assert caps.text_document_sync.change == lsp.TextDocumentSyncKind.Incremental
     assert caps.text_document_sync.open_close is True
-    assert list(caps.completion_provider.trigger_characters) == ['"', "(", ",", " "]
+    assert list(caps.completion_provider.trigger_characters) == ['"', "(", ",", " ", "."]
     assert list(caps.signature_help_provider.trigger_characters) == ["(", ","]
     assert caps.rename_provider.prepare_provider is True
     assert caps.definition_provider and caps.references_provider and caps.hover_provider

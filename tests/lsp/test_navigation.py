@@ -50,7 +50,10 @@ async def test_definition_in_a_robot_file_and_nowhere(shared):
     assert await definition(shared, TURTLE, "kickBall", 2) == [(TURTLE, 18, 14, 18, 22)]
     assert await definition(shared, ENT, "kikBall") == []  # nobody implements it
     assert await definition(shared, PLAY, "task defend_goal", 1) == []  # a keyword
-    assert await definition(shared, TURTLE, "math.hypot") == []  # inside Python code
+    # inside Python code: Python's own definitions (jedi; tests/lsp/test_python_code.py)
+    locs = await shared.client.text_document_definition_async(lsp.DefinitionParams(
+        text_document=shared.doc(TURTLE), position=shared.pos(TURTLE, "math.hypot", 6)))
+    assert [loc.uri.rsplit("/", 1)[-1] for loc in locs] == ["math.pyi"]
     assert await definition(shared, PLAY, "# Fußball") == []  # a comment
 
 

@@ -1,0 +1,386 @@
+"""Python intelligence inside code blocks: completion, hover, signature help, go-to-definition (jedi)
+and warnings beyond syntax (pyflakes), on a virtual module that stands for what the generator emits.
+
+For a block of robot R, the virtual module is
+
+    from tdl_contract import node, logger, robot_name, tdl, ROBOT_NAME, PUBLISHED_DATA   (the contract)
+    <R's setup: code, at module level>           (its names are module globals in robot.py too)
+    def other_action(params): ...                (R's other simple actions, callable by name)
+    def this_action(params):
+        <the block, indented one level>
+
+(`setup:` itself and custom rosNodes are module-level code; a rosNode is a module of its own, so it
+sees the contract but not `setup:`). `tdl_contract` is the stub stubs/tdl_contract.pyi. Every line
+of the block is one line of the virtual module, shifted by a fixed number of columns, so positions
+map both ways exactly (`Virtual.to_virtual` / `Virtual.to_source`). jedi and pyflakes are imported
+on first use: a server that never sees a code block never loads them.
+"""
+
+from __future__ import annotations
+
+import ast
+import difflib
+import keyword
+import logging
+import threading
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+from lsprotocol import types as lsp
+
+from tdl_core import CodeBlock, Diagnostic, Document, Range, Robot, Severity
+from tdl_core.checks import python_syntax_error
+from tdl_core.text import Position
+
+from .state import ServerState, path_to_uri
+
+log = logging.getLogger("tdl_lsp")
+
+STUBS = Path(__file__).resolve().parent / "stubs"
+CONTRACT = ("node", "logger", "robot_name", "tdl", "ROBOT_NAME", "PUBLISHED_DATA")
+PREAMBLE = f"from tdl_contract import {', '.join(CONTRACT)}\n"
+LINT_CODE = "TDL204"
+_lock = threading.RLock()  # jedi is not thread-safe: the warm-up thread and requests take turns
+
+
+# ----------------------------------------------------------------------------- the virtual module
+
+
+@dataclass
+class Virtual:
+    source: str
+    block: CodeBlock
+    kind: str  # "setup" | "action" | "node"
+    first: int  # virtual line (0-based) of the block's first line
+    shift: int  # columns added in front of every block line
+    robot: Robot
+    regions: list = field(default_factory=list)  # (first virtual line, block, shift) of setup when included
+    stubs: dict = field(default_factory=dict)  # virtual line -> the simple action whose stub it is
+    setup_ok: bool = True  # False: setup: does not parse, so it is left out (its names are unknown)
+
+    @property
+    def path(self) -> str:
+        return str(STUBS / f"_tdl_{self.robot.name}_{self.kind}.py")
+
+    def to_virtual(self, pos: Position) -> tuple[int, int]:
+        """(1-based line, 0-based column) for jedi, of a source position inside the block."""
+        i = max(0, min(pos.line - self.block.first_line, len(self.block.stripped) - 1))
+        return self.first + i + 1, max(0, pos.column - self.block.stripped[i]) + self.shift
+
+    def to_source(self, line0: int, col: int) -> Position | None:
+        """The source position of a virtual (0-based line, column), if it is a line of a block."""
+        for first, block, shift in [(self.first, self.block, self.shift)] + self.regions:
+            i = line0 - first
+            if 0 <= i < len(block.stripped):
+                line, column = block.source_position(i, max(0, col - shift))
+                return Position(line, column)
+        return None
+
+
+def _indent_unit(block: CodeBlock) -> str:
+    return "\t" if any(ln.startswith("\t") for ln in block.dedented.split("\n")) else "    "
+
+
+def _stub_name(name: str) -> bool:
+    return name.isidentifier() and not keyword.iskeyword(name)
+
+
+def virtual_module(robot: Robot, block: CodeBlock) -> Virtual:
+    """The virtual module of one of `robot`'s Python blocks."""
+    lines = [PREAMBLE.rstrip("\n")]
+    action = next((a for a in robot.simple_actions if a.code is block), None)
+    kind = "setup" if block is robot.setup else "action" if action else "node"
+    regions = []
+    stubs = {}
+    setup_ok = True
+    if kind == "action" and robot.setup is not None:
+        setup_ok = python_syntax_error(robot.setup.dedented) is None
+        if setup_ok:
+            regions.append((len(lines), robot.setup, 0))
+            lines.extend(robot.setup.dedented.split("\n"))
+    if kind != "node":
+        for a in robot.simple_actions:
+            if a is not action and _stub_name(a.name) and all(_stub_name(p.name) for p in a.parameters):
+                stubs[len(lines)] = a
+                lines.append(f"def {a.name}({', '.join(p.name for p in a.parameters)}): ...")
+    shift = 0
+    if kind == "action":
+        params = [p.name for p in action.parameters if _stub_name(p.name)]
+        name = action.name if _stub_name(action.name) else action.name + "_"
+        lines.append(f"def {name}({', '.join(dict.fromkeys(params))}):")
+        unit = _indent_unit(block)
+        shift = len(unit)
+        first = len(lines)
+        lines.extend(unit + ln for ln in block.dedented.split("\n"))
+    else:
+        first = len(lines)
+        lines.extend(block.dedented.split("\n"))
+    return Virtual("\n".join(lines) + "\n", block, kind, first, shift, robot, regions, stubs, setup_ok)
+
+
+def block_at(doc: Document | None, pos: Position) -> tuple[Robot, CodeBlock] | None:
+    """The Python block (setup:, a simple action, a custom rosNode) holding `pos`, and its robot."""
+    if doc is None:
+        return None
+    for robot in doc.robots:
+        if not (robot.range.start.line <= pos.line <= robot.range.end.line):
+            continue
+        for block in robot.code_blocks():
+            if block.language != "python":
+                continue
+            if block.range.start.line <= pos.line <= block.range.end.line:
+                return robot, block
+    return None
+
+
+def _at(state: ServerState, uri: str, pos: Position) -> tuple[Virtual, int, int] | None:
+    hit = block_at(state.ws.document(uri), pos)
+    if hit is None:
+        return None
+    v = virtual_module(*hit)
+    line, col = v.to_virtual(pos)
+    return v, line, col
+
+
+# ----------------------------------------------------------------------------- jedi
+
+
+@lru_cache(maxsize=1)
+def _project():
+    import jedi
+
+    return jedi.Project(path=str(STUBS), added_sys_path=[str(STUBS)], smart_sys_path=False)
+
+
+def _script(v: Virtual):
+    import jedi
+
+    return jedi.Script(v.source, path=v.path, project=_project())
+
+
+def warm_up() -> None:
+    """Load jedi, the builtins and the contract stub once (about a second), off the request path."""
+    if not available():
+        return
+    try:
+        with _lock:
+            robot_src = "robot r:\n    simpleAction a():\n        tdl.\n"
+            from tdl_core import parse_document
+
+            doc = parse_document("warm.tdl", robot_src)
+            v = virtual_module(doc.robots[0], doc.robots[0].simple_actions[0].code)
+            _script(v).complete(v.first + 1, 8)
+            lint_source(v.source, "action")
+    except Exception:  # noqa: BLE001 - warming up is an optimisation
+        log.exception("warming up the Python engine failed")
+
+
+_KINDS = {
+    "module": lsp.CompletionItemKind.Module, "class": lsp.CompletionItemKind.Class,
+    "instance": lsp.CompletionItemKind.Variable, "function": lsp.CompletionItemKind.Function,
+    "param": lsp.CompletionItemKind.Variable, "path": lsp.CompletionItemKind.File,
+    "keyword": lsp.CompletionItemKind.Keyword, "property": lsp.CompletionItemKind.Property,
+    "statement": lsp.CompletionItemKind.Variable,
+}
+
+
+def completion(state: ServerState, uri: str, pos: Position, trigger: str | None = None) -> lsp.CompletionList | None:
+    """Completion at `pos` if it is inside a Python block (None otherwise: TDL completion applies).
+    Of the trigger characters only '.' completes in Python (a space or a quote there is just typing)."""
+    at = _at(state, uri, pos)
+    if at is None:
+        return None
+    if trigger is not None and trigger != ".":
+        return lsp.CompletionList(is_incomplete=False, items=[])
+    v, line, col = at
+    lines = state.lines(uri)
+    items = []
+    with _lock:
+        completions = _script(v).complete(line, col)
+        for i, c in enumerate(completions):
+            typed = len(c.name) - len(c.complete)
+            start = Position(pos.line, max(0, pos.column - typed))
+            rng = lines.range_to_lsp(Range(start, pos))
+            items.append(lsp.CompletionItem(
+                label=c.name, kind=_KINDS.get(c.type, lsp.CompletionItemKind.Text),
+                detail=c.description or c.type, sort_text=f"{1 if c.name.startswith('_') else 0}{i:05d}",
+                text_edit=lsp.TextEdit(range=rng, new_text=c.name)))
+    return lsp.CompletionList(is_incomplete=False, items=items)
+
+
+def hover(state: ServerState, uri: str, pos: Position) -> lsp.Hover | None | bool:
+    """Hover inside a Python block; False if `pos` is not in one."""
+    at = _at(state, uri, pos)
+    if at is None:
+        return False
+    v, line, col = at
+    with _lock:
+        script = _script(v)
+        names = script.infer(line, col) or [n for n in script.help(line, col) if n.type != "keyword"]
+        if not names:
+            return None
+        parts = []
+        for n in names[:3]:
+            head = n.description if n.type != "keyword" else n.name
+            doc = n.docstring()
+            parts.append(f"```python\n{head}\n```" + (f"\n\n{doc}" if doc else ""))
+    return lsp.Hover(contents=lsp.MarkupContent(kind=lsp.MarkupKind.Markdown if state.markdown_hover else
+                                                lsp.MarkupKind.PlainText, value="\n\n---\n\n".join(parts)))
+
+
+def signature_help(state: ServerState, uri: str, pos: Position) -> lsp.SignatureHelp | None | bool:
+    at = _at(state, uri, pos)
+    if at is None:
+        return False
+    v, line, col = at
+    with _lock:
+        sigs = _script(v).get_signatures(line, col)
+        if not sigs:
+            return None
+        out = []
+        for s in sigs:
+            params = [lsp.ParameterInformation(label=p.to_string()) for p in s.params]
+            doc = s.docstring(raw=True)
+            out.append(lsp.SignatureInformation(label=s.to_string(), parameters=params,
+                                                documentation=doc or None))
+        active = sigs[0].index
+    return lsp.SignatureHelp(signatures=out, active_signature=0, active_parameter=active)
+
+
+def definition(state: ServerState, uri: str, pos: Position) -> list[lsp.Location] | None:
+    at = _at(state, uri, pos)
+    if at is None:
+        return None
+    v, line, col = at
+    out = []
+    with _lock:
+        names = _script(v).goto(line, col, follow_imports=True)
+        for n in names:
+            if n.line is None:
+                continue
+            if n.module_path is not None and str(n.module_path) == v.path:
+                stub = v.stubs.get(n.line - 1)
+                if stub is not None:
+                    out.append(lsp.Location(uri=uri, range=state.lines(uri).range_to_lsp(stub.name_range)))
+                    continue
+                src = v.to_source(n.line - 1, n.column)
+                if src is not None:
+                    end = Position(src.line, src.column + len(n.name))
+                    out.append(lsp.Location(uri=uri, range=state.lines(uri).range_to_lsp(Range(src, end))))
+                continue
+            if n.module_path is None:
+                continue
+            p = lsp.Position(line=n.line - 1, character=n.column)
+            out.append(lsp.Location(uri=path_to_uri(n.module_path), range=lsp.Range(start=p, end=p)))
+    return out
+
+
+# ----------------------------------------------------------------------------- linting
+
+
+# pyflakes messages that do not apply to a block: module-level code in the virtual module is a
+# function body in the generated one (`return` is fine), and setup's imports are for the actions.
+_SKIP = {
+    "setup": {"UnusedImport", "ReturnOutsideFunction", "YieldOutsideFunction"},
+    "node": {"ReturnOutsideFunction", "YieldOutsideFunction"},
+    "action": set(),
+}
+_MEMBERS: dict[str, tuple[str, ...]] = {}
+
+
+def _contract_members() -> dict[str, tuple[str, ...]]:
+    """The members of `tdl` (class Context of the stub) and of `logger` (rclpy's logger), for the
+    check of misspelt members (pyflakes does not look at attributes)."""
+    if not _MEMBERS:
+        tree = ast.parse((STUBS / "tdl_contract.pyi").read_text(encoding="utf-8"))
+        ctx = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "Context")
+        names = [n.name for n in ctx.body if isinstance(n, ast.FunctionDef)]
+        names += [n.target.id for n in ctx.body if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)]
+        _MEMBERS["tdl"] = tuple(sorted(set(names)))
+        _MEMBERS["logger"] = ("debug", "info", "warn", "warning", "error", "fatal", "log", "get_child",
+                              "get_effective_level", "is_enabled_for", "set_level", "name")
+    return _MEMBERS
+
+
+@lru_cache(maxsize=2048)
+def lint_source(source: str, kind: str) -> tuple[tuple[int, int, int, str, str], ...]:
+    """(0-based line, column, end column or -1, message, pyflakes class) of every warning of a
+    virtual module; cached by its text, so typing in one action re-lints that action only."""
+    from pyflakes import checker
+
+    try:
+        tree = ast.parse(source)
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        return ()
+    try:
+        w = checker.Checker(tree, filename="<tdl>")
+    except RecursionError:
+        return ()
+    out = []
+    skip = _SKIP[kind]
+    for m in w.messages:
+        name = type(m).__name__
+        if name in skip:
+            continue
+        text = m.message % m.message_args
+        end = -1
+        if name in ("UndefinedName", "UndefinedLocal", "UnusedVariable") and m.message_args:
+            end = m.col + len(str(m.message_args[0]))
+        out.append((m.lineno - 1, m.col, end, text, name))
+    members = _contract_members()
+    rebound = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
+    rebound |= {a.arg for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.Lambda)) for a in n.args.args}
+    for n in ast.walk(tree):
+        if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id in members \
+                and n.value.id not in rebound and n.attr not in members[n.value.id] and not n.attr.startswith("__"):
+            close = difflib.get_close_matches(n.attr, members[n.value.id], n=1, cutoff=0.6)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            end = n.end_col_offset if n.end_lineno == n.lineno else -1
+            col = (end - len(n.attr)) if end != -1 else n.col_offset
+            out.append((n.lineno - 1 if end != -1 else n.end_lineno - 1, col, end,
+                        f"{n.value.id!r} has no member {n.attr!r}{hint}", "UnknownMember"))
+    return tuple(out)
+
+
+def lint_block(file: str, robot: Robot, block: CodeBlock) -> list[Diagnostic]:
+    """TDL204 warnings of one Python block, at their `.tdl` positions (none if it has a syntax error:
+    TDL201 says what is wrong)."""
+    if python_syntax_error(block.dedented) is not None:
+        return []
+    v = virtual_module(robot, block)
+    out = []
+    for line0, col, end, message, name in lint_source(v.source, v.kind):
+        if not v.first <= line0 < v.first + len(block.stripped):
+            continue  # the preamble, setup or a stub: not this block's business
+        if not v.setup_ok and name == "UndefinedName":
+            continue  # setup: does not parse, so its names are unknown here
+        start = v.to_source(line0, col)
+        stop = v.to_source(line0, end) if end != -1 else None
+        if stop is None or stop <= start:
+            stop = Position(start.line, start.column + 1)
+        out.append(Diagnostic(LINT_CODE, Severity.WARNING, f"Python: {message}", file, Range(start, stop)))
+    return out
+
+
+def lint_document(doc: Document | None) -> list[Diagnostic]:
+    """TDL204 warnings of every Python block of a document."""
+    if doc is None:
+        return []
+    out = []
+    for robot in doc.robots:
+        for block in robot.code_blocks():
+            if block.language == "python":
+                out.extend(lint_block(doc.file, robot, block))
+    return out
+
+
+def available() -> bool:
+    """Whether jedi and pyflakes can be imported here."""
+    try:
+        import jedi  # noqa: F401
+        import pyflakes  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
