@@ -221,7 +221,22 @@ def workspace_files(folder: str | os.PathLike) -> tuple[list[Path], Project]:
 
     A folder that the project itself excludes (a test fixture, say) was named on purpose: it is
     searched with the default excludes only."""
+    project = folder_project(folder)
+    return project.files(folder), project
+
+
+def folder_project(folder: str | os.PathLike) -> Project:
+    """The rules that apply under `folder`: its project's, unless the project excludes the folder
+    itself (then the defaults, rooted at the folder)."""
     project = find_project(folder)
     if project.file is not None and not project.searches(folder):
-        return Project(Path(os.path.abspath(folder))).files(), project
-    return project.files(folder), project
+        return Project(Path(os.path.abspath(folder)))
+    return project
+
+
+def in_workspace(folder: str | os.PathLike, file: str | os.PathLike) -> bool:
+    """Whether `file` is one of the `.tdl` files `workspace_files(folder)` would list (without
+    listing them: for file watchers)."""
+    if not _under_path(Path(os.path.abspath(file)), Path(os.path.abspath(folder))):
+        return False
+    return folder_project(folder).contains(file)
