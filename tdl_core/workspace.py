@@ -321,5 +321,9 @@ class Workspace:
             out[f] = sorted(ds, key=sort_key)
         return out
 
+    def document_diagnostics(self, file: str) -> list[Diagnostic]:
+        """The diagnostics of `file` that need no other document (parse and per-document checks)."""
+        return sorted(self._doc_diags.get(file, []), key=sort_key)
+
     def all_diagnostics(self) -> list[Diagnostic]:
         return [d for ds in self.diagnostics().values() for d in ds]

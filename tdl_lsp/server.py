@@ -13,13 +13,12 @@ import functools
 import gc
 import logging
 import sys
-import threading
 import time
 
 from lsprotocol import types as lsp
 from pygls.lsp.server import LanguageServer
 
-from . import features, python_code
+from . import features, framing, indexing
 from .state import ServerState, uri_to_path
 
 log = logging.getLogger("tdl_lsp")
@@ -36,9 +35,6 @@ DEBOUNCE_S = 0.004
 # that got frozen, a full collection runs when the server has been idle for IDLE_GC_S, at most every
 # FULL_GC_S.
 IDLE_GC_S = 2.0
-# jedi (Python completion in code blocks) takes about a second to load: it is loaded in a thread this
-# long after the first publish, so that neither start-up nor the first requests wait for it.
-WARM_UP_S = 0.5
 FULL_GC_S = 120.0
 
 
@@ -52,7 +48,6 @@ class TdlServer(LanguageServer):
         self.shutdown_received = False
         self._idle: asyncio.TimerHandle | None = None
         self._last_full_gc = time.monotonic()
-        self._warmed = False  # python_code.warm_up started
         self.exit_code = 0  # 1 after an `exit` that no `shutdown` preceded; 0 too when stdin just closes
 
     # ----- diagnostics
@@ -92,10 +87,6 @@ class TdlServer(LanguageServer):
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
         gc.freeze()  # what survived this edit is long-lived: keep it out of later collections
-        if not self._warmed:  # load jedi (about a second) off the request path, once, when idle
-            self._warmed = True
-            asyncio.get_event_loop().call_later(WARM_UP_S, lambda: threading.Thread(
-                target=python_code.warm_up, name="tdl-python-warm-up", daemon=True).start())
 
     def _refresh_supported(self) -> bool:
         caps = self.client_capabilities.workspace
@@ -159,15 +150,60 @@ def _encoding(ls: TdlServer) -> str:
     return str(getattr(enc, "value", enc) or "utf-16")
 
 
+def _warn(ls: TdlServer, message: str) -> None:
+    log.warning("%s", message)
+    ls.window_show_message(lsp.ShowMessageParams(type=lsp.MessageType.Warning, message=message))
+
+
+def _progress(ls: TdlServer):
+    """A `progress(done, total)` reporting `$/progress` for indexing (None when the client does not
+    support work-done progress); `progress(None, None)` ends it."""
+    window = ls.client_capabilities.window
+    if not (window and window.work_done_progress):
+        return None
+    token = "tdl-index"
+    try:
+        ls.work_done_progress.create(token)
+        ls.work_done_progress.begin(token, lsp.WorkDoneProgressBegin(title="Indexing .tdl files", percentage=0))
+    except Exception:  # noqa: BLE001 - progress is a courtesy
+        log.exception("work done progress unavailable")
+        return None
+
+    def report(done, total) -> None:
+        try:
+            if done is None:
+                ls.work_done_progress.end(token, lsp.WorkDoneProgressEnd(message="indexed"))
+            else:
+                ls.work_done_progress.report(token, lsp.WorkDoneProgressReport(
+                    message=f"{done}/{total}", percentage=int(100 * done / max(total, 1))))
+        except Exception:  # noqa: BLE001
+            log.exception("work done progress failed")
+    return report
+
+
 @server.feature(lsp.INITIALIZED)
 def initialized(ls: TdlServer, params: lsp.InitializedParams) -> None:
     ls.state.encoding = _encoding(ls)
     t0 = time.perf_counter()
     count = 0
+    budget = indexing.Budget()
+    progress = _progress(ls)
     for root in ls.state.roots:
         path = uri_to_path(root)
-        if path:
-            count += ls.state.index_folder(path)
+        if not path:
+            continue
+        refused = indexing.too_broad(path)
+        if refused:
+            _warn(ls, f"tdl-lsp: not indexing {path}: {refused}; open the folder of a TDL project instead "
+                      "(open files are still checked)")
+            continue
+        count += ls.state.index_folder(path, budget, progress)
+        if budget.exceeded:
+            _warn(ls, f"tdl-lsp: indexing stopped after {count} file(s): {budget.exceeded}; files not "
+                      "indexed are checked when opened")
+            break
+    if progress is not None:
+        progress(None, None)
     log.info("indexed %d .tdl files in %.3f s", count, time.perf_counter() - t0)
     gc.freeze()  # the indexed model is long-lived: keep it out of every later collection
     ls.window_log_message(lsp.LogMessageParams(type=lsp.MessageType.Info,
@@ -204,8 +240,7 @@ def did_change(ls: TdlServer, params: lsp.DidChangeTextDocumentParams) -> None:
 def did_close(ls: TdlServer, params: lsp.DidCloseTextDocumentParams) -> None:
     uri = params.text_document.uri
     ls.state.open.discard(uri)
-    # not on disk (any more), or outside the workspace the project file defines: forget it
-    if not ls.state.in_workspace(uri) or not ls.state.load_from_disk(uri):
+    if not ls.state.load_from_disk(uri):  # not on disk (any more): forget it
         ls.state.remove(uri)
     ls.schedule(uri)
 
@@ -218,7 +253,7 @@ def did_change_watched(ls: TdlServer, params: lsp.DidChangeWatchedFilesParams) -
         if change.type == lsp.FileChangeType.Deleted:
             if change.uri not in ls.state.open:
                 ls.state.remove(change.uri)
-        elif ls.state.in_workspace(change.uri):
+        else:
             ls.state.load_from_disk(change.uri)
     ls.schedule()
 
@@ -247,8 +282,7 @@ FILE_FILTER = lsp.FileOperationRegistrationOptions(filters=[
 @server.feature(lsp.WORKSPACE_DID_CREATE_FILES, FILE_FILTER)
 def did_create(ls: TdlServer, params: lsp.CreateFilesParams) -> None:
     for f in params.files:
-        if ls.state.in_workspace(f.uri):
-            ls.state.load_from_disk(f.uri)
+        ls.state.load_from_disk(f.uri)
     ls.schedule()
 
 
@@ -269,7 +303,7 @@ def did_rename(ls: TdlServer, params: lsp.RenameFilesParams) -> None:
             if was_open:
                 ls.state.open.add(f.new_uri)
                 ls.state.set_text(f.new_uri, text)
-            elif ls.state.in_workspace(f.new_uri):
+            else:
                 ls.state.load_from_disk(f.new_uri)
     ls.schedule()
 
@@ -277,7 +311,7 @@ def did_rename(ls: TdlServer, params: lsp.RenameFilesParams) -> None:
 def _result_id(ls: TdlServer, uri: str) -> str:
     """Identifies one file's diagnostics: the workspace version plus the diagnostics' own key, so an
     unchanged file is answered 'unchanged' (and the client keeps what it shows)."""
-    key = hash(tuple((d.code, d.message, d.range, d.severity) for d in ls.state.file_diagnostics(uri)))
+    key = hash(tuple((d.code, d.message, d.range, d.severity) for d in ls.state.ws.diagnostics(uri).get(uri, [])))
     return f"{key & 0xFFFFFFFFFFFF:x}"
 
 
@@ -312,23 +346,18 @@ def workspace_diagnostics(ls: TdlServer, params: lsp.WorkspaceDiagnosticParams):
 
 
 @server.feature(lsp.TEXT_DOCUMENT_COMPLETION,
-                lsp.CompletionOptions(trigger_characters=['"', "(", ",", " ", "."], resolve_provider=False))
+                lsp.CompletionOptions(trigger_characters=['"', "(", ",", " "], resolve_provider=False))
 @guarded(lambda: lsp.CompletionList(is_incomplete=False, items=[]))
 def completion(ls: TdlServer, params: lsp.CompletionParams):
     uri = params.text_document.uri
-    pos = _pos(ls, uri, params.position)
-    trigger = params.context.trigger_character if params.context else None
-    in_code = python_code.completion(ls.state, uri, pos, trigger)  # inside setup:/actions/nodes: jedi
-    return in_code if in_code is not None else features.completion(ls.state, uri, pos)
+    return features.completion(ls.state, uri, _pos(ls, uri, params.position))
 
 
 @server.feature(lsp.TEXT_DOCUMENT_DEFINITION)
 @guarded(list)
 def definition(ls: TdlServer, params: lsp.DefinitionParams):
     uri = params.text_document.uri
-    pos = _pos(ls, uri, params.position)
-    in_code = python_code.definition(ls.state, uri, pos)
-    return in_code if in_code is not None else features.definition(ls.state, uri, pos)
+    return features.definition(ls.state, uri, _pos(ls, uri, params.position))
 
 
 @server.feature(lsp.TEXT_DOCUMENT_REFERENCES)
@@ -349,9 +378,7 @@ def document_highlight(ls: TdlServer, params: lsp.DocumentHighlightParams):
 @guarded(None)
 def hover(ls: TdlServer, params: lsp.HoverParams):
     uri = params.text_document.uri
-    pos = _pos(ls, uri, params.position)
-    in_code = python_code.hover(ls.state, uri, pos)
-    return in_code if in_code is not False else features.hover(ls.state, uri, pos)
+    return features.hover(ls.state, uri, _pos(ls, uri, params.position))
 
 
 @server.feature(lsp.TEXT_DOCUMENT_PREPARE_RENAME)
@@ -402,9 +429,7 @@ def semantic_tokens(ls: TdlServer, params: lsp.SemanticTokensParams):
 @guarded(None)
 def signature_help(ls: TdlServer, params: lsp.SignatureHelpParams):
     uri = params.text_document.uri
-    pos = _pos(ls, uri, params.position)
-    in_code = python_code.signature_help(ls.state, uri, pos)
-    return in_code if in_code is not False else features.signature_help(ls.state, uri, pos)
+    return features.signature_help(ls.state, uri, _pos(ls, uri, params.position))
 
 
 @server.feature(lsp.TEXT_DOCUMENT_CODE_ACTION, lsp.CodeActionOptions(code_action_kinds=[lsp.CodeActionKind.QuickFix]))
@@ -433,12 +458,14 @@ def main(argv: list[str] | None = None) -> int:
     if level != "DEBUG":
         # pygls logs every message it sends at INFO: noise on stderr, and costly on every keystroke.
         logging.getLogger("pygls").setLevel(logging.WARNING)
+    # stdio and TCP use tdl_lsp.framing's message loop: every request answered (InvalidParams with the
+    # reason included), a malformed frame ends the server with one line and EXIT_FRAMING.
     if args.tcp:
-        server.start_tcp(args.host, args.port)
+        framing.start_tcp(server, args.host, args.port)
     elif args.ws:
         server.start_ws(args.host, args.port)
     else:
-        server.start_io()
+        framing.start_io(server)
     return server.exit_code
 
 

@@ -17,7 +17,6 @@ from pygls.uris import from_fs_path
 
 from tdl_core import Diagnostic, Range, Severity, Workspace
 from tdl_core.files import read_text
-from tdl_core.project import in_workspace, workspace_files
 from tdl_core.text import LineIndex, Position
 
 log = logging.getLogger("tdl_lsp")
@@ -82,6 +81,14 @@ class Lines:
         return Position(pos.line, min(col, len(line)))
 
 
+def internal_error_diagnostic(uri: str, error: str) -> Diagnostic:
+    """The diagnostic that says a check of this file failed inside tdl-lsp (its other diagnostics may
+    be incomplete): shown at the top of the file."""
+    return Diagnostic("TDL000", Severity.ERROR, f"tdl-lsp internal error while checking this file: {error} "
+                      "(the diagnostics shown may be incomplete; the traceback is in the server log)",
+                      uri, Range(Position(0, 0), Position(0, 0)))
+
+
 class ServerState:
     def __init__(self) -> None:
         self._ws = Workspace()
@@ -95,7 +102,9 @@ class ServerState:
         self.markdown_hover = True  # what the client renders (set from its capabilities)
         self.markdown_completion = True
         self.snippets = True
-        self.python_warnings = True  # TDL204 in open documents (off if jedi/pyflakes are missing)
+        # uri (or "*": the workspace checks) -> an internal error met while checking it; published as
+        # one more diagnostic, so that a crash is never silent (see `internal_error_diagnostic`)
+        self.internal_errors: dict[str, str] = {}
 
     @property
     def ws(self) -> Workspace:
@@ -105,7 +114,12 @@ class ServerState:
         if self._pending:
             pending, self._pending = self._pending, {}
             for uri, text in pending.items():
-                self._ws.set_document(uri, text)
+                try:
+                    self._ws.set_document(uri, text)
+                    self.internal_errors.pop(uri, None)
+                except Exception as e:  # noqa: BLE001 - a bug in the core: say so in the document
+                    log.exception("checking %s failed", uri)
+                    self.internal_errors[uri] = f"{type(e).__name__}: {e}"
         return self._ws
 
     # ----- documents
@@ -150,24 +164,22 @@ class ServerState:
         self.ws.remove_document(uri)
         self._lines.pop(uri, None)
 
-    def index_folder(self, folder: str) -> int:
-        """Index the workspace's files under `folder`: those the project file (tdl.toml or
-        [tool.tdl]) names, exactly as `tdl check` finds them (tdl_core.project)."""
+    def index_folder(self, folder: str, budget=None, progress=None) -> int:
+        """Index the .tdl files under `folder`. A `budget` (tdl_lsp.indexing.Budget) stops it when the
+        files, bytes or time run out; `progress(done, total)` is called as files are read."""
         count = 0
-        files, _ = workspace_files(folder)
-        for path in files:  # sorted: definitions and symbols come out the same every run
-            uri = path_to_uri(path)
-            if uri not in self.open and self.load_from_disk(uri):
-                count += 1
+        for root, dirs, files in os.walk(folder):
+            dirs[:] = sorted(d for d in dirs if not d.startswith(".") and d not in ("node_modules", "build", "install", "log"))
+            for name in sorted(files):  # a stable order: definitions and symbols come out the same every run
+                if name.endswith(".tdl"):
+                    if budget is not None and not budget.take(os.path.join(root, name)):
+                        return count
+                    if progress is not None and count % 100 == 0:
+                        progress(count, count + 100)
+                    uri = path_to_uri(os.path.join(root, name))
+                    if uri not in self.open and self.load_from_disk(uri):
+                        count += 1
         return count
-
-    def in_workspace(self, uri: str) -> bool:
-        """Whether a file that appeared on disk belongs to the workspace of one of the roots (an
-        open document always does)."""
-        path = uri_to_path(uri)
-        if uri in self.open or path is None or not self.roots:
-            return True
-        return any(in_workspace(root, path) for root in filter(None, map(uri_to_path, self.roots)))
 
     def forget_folder(self, folder: str) -> None:
         """Drop the documents under a folder that left the workspace, unless an editor has them open
@@ -196,27 +208,43 @@ class ServerState:
 
     def diagnostics_for(self, uri: str) -> list[lsp.Diagnostic]:
         lines = self.lines(uri)
-        return [self.lsp_diagnostic(d, lines) for d in self.file_diagnostics(uri)]
+        try:
+            diags = self.ws.diagnostics(uri).get(uri, [])
+        except Exception as e:  # noqa: BLE001
+            log.exception("the checks of %s failed", uri)
+            self.internal_errors["*"] = f"{type(e).__name__}: {e}"
+            diags = self.ws.document_diagnostics(uri)
+        error = self.internal_errors.get(uri) or self.internal_errors.get("*")
+        if error:
+            diags = diags + [internal_error_diagnostic(uri, error)]
+        return [self.lsp_diagnostic(d, lines) for d in diags]
 
-    def file_diagnostics(self, uri: str, core: list[Diagnostic] | None = None) -> list[Diagnostic]:
-        """The core's diagnostics of a file, plus, for a document open in the editor, the Python
-        warnings of its code blocks (TDL204, tdl_lsp.python_code: pyflakes on the virtual modules)."""
-        diags = self.ws.diagnostics(uri).get(uri, []) if core is None else core
-        if uri in self.open and self.python_warnings:
-            from . import python_code
-
-            extra = python_code.lint_document(self.ws.document(uri))
-            if extra:
-                diags = sorted(diags + extra, key=lambda d: (d.range.start, d.range.end, d.code))
-        return diags
+    def _all_diagnostics(self) -> dict[str, list[Diagnostic]]:
+        """Every file's diagnostics; if the workspace checks fail, each file's own (per-document)
+        ones, and the failure is recorded for every file. A document whose check failed is listed
+        too, with what is known of it."""
+        ws = self.ws
+        try:
+            result = ws.diagnostics()
+            self.internal_errors.pop("*", None)
+        except Exception as e:  # noqa: BLE001
+            log.exception("the workspace checks failed")
+            self.internal_errors["*"] = f"{type(e).__name__}: {e}"
+            result = {f: ws.document_diagnostics(f) for f in ws.files}
+        for uri in self.internal_errors:
+            if uri != "*" and uri not in result:
+                result[uri] = []
+        return result
 
     def changed_diagnostics(self, force=()) -> dict[str, list[lsp.Diagnostic]]:
         """Diagnostics of every file whose set differs from what was last published, and of the
         files in `force` in any case."""
         out = {}
-        all_diags = self.ws.diagnostics()
+        all_diags = self._all_diagnostics()
         for uri, diags in all_diags.items():
-            diags = self.file_diagnostics(uri, diags)
+            error = self.internal_errors.get(uri) or self.internal_errors.get("*")
+            if error:
+                diags = diags + [internal_error_diagnostic(uri, error)]
             key = [(d.code, d.message, d.range, d.severity) for d in diags]
             if self.published.get(uri) != key or uri in force:
                 self.published[uri] = key
