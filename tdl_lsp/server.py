@@ -13,12 +13,13 @@ import functools
 import gc
 import logging
 import sys
+import threading
 import time
 
 from lsprotocol import types as lsp
 from pygls.lsp.server import LanguageServer
 
-from . import features, framing, indexing
+from . import features, framing, indexing, python_code
 from .state import ServerState, uri_to_path
 
 log = logging.getLogger("tdl_lsp")
@@ -35,6 +36,9 @@ DEBOUNCE_S = 0.004
 # that got frozen, a full collection runs when the server has been idle for IDLE_GC_S, at most every
 # FULL_GC_S.
 IDLE_GC_S = 2.0
+# jedi (Python completion in code blocks) takes about a second to load: it is loaded in a thread this
+# long after the first publish, so that neither start-up nor the first requests wait for it.
+WARM_UP_S = 0.5
 FULL_GC_S = 120.0
 
 
@@ -48,6 +52,7 @@ class TdlServer(LanguageServer):
         self.shutdown_received = False
         self._idle: asyncio.TimerHandle | None = None
         self._last_full_gc = time.monotonic()
+        self._warmed = False  # python_code.warm_up started
         self.exit_code = 0  # 1 after an `exit` that no `shutdown` preceded; 0 too when stdin just closes
 
     # ----- diagnostics
@@ -87,6 +92,10 @@ class TdlServer(LanguageServer):
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
         gc.freeze()  # what survived this edit is long-lived: keep it out of later collections
+        if not self._warmed:  # load jedi (about a second) off the request path, once, when idle
+            self._warmed = True
+            asyncio.get_event_loop().call_later(WARM_UP_S, lambda: threading.Thread(
+                target=python_code.warm_up, name="tdl-python-warm-up", daemon=True).start())
 
     def _refresh_supported(self) -> bool:
         caps = self.client_capabilities.workspace
@@ -240,7 +249,8 @@ def did_change(ls: TdlServer, params: lsp.DidChangeTextDocumentParams) -> None:
 def did_close(ls: TdlServer, params: lsp.DidCloseTextDocumentParams) -> None:
     uri = params.text_document.uri
     ls.state.open.discard(uri)
-    if not ls.state.load_from_disk(uri):  # not on disk (any more): forget it
+    # not on disk (any more), or outside the workspace the project file defines: forget it
+    if not ls.state.in_workspace(uri) or not ls.state.load_from_disk(uri):
         ls.state.remove(uri)
     ls.schedule(uri)
 
@@ -253,7 +263,7 @@ def did_change_watched(ls: TdlServer, params: lsp.DidChangeWatchedFilesParams) -
         if change.type == lsp.FileChangeType.Deleted:
             if change.uri not in ls.state.open:
                 ls.state.remove(change.uri)
-        else:
+        elif ls.state.in_workspace(change.uri):
             ls.state.load_from_disk(change.uri)
     ls.schedule()
 
@@ -282,7 +292,8 @@ FILE_FILTER = lsp.FileOperationRegistrationOptions(filters=[
 @server.feature(lsp.WORKSPACE_DID_CREATE_FILES, FILE_FILTER)
 def did_create(ls: TdlServer, params: lsp.CreateFilesParams) -> None:
     for f in params.files:
-        ls.state.load_from_disk(f.uri)
+        if ls.state.in_workspace(f.uri):
+            ls.state.load_from_disk(f.uri)
     ls.schedule()
 
 
@@ -303,7 +314,7 @@ def did_rename(ls: TdlServer, params: lsp.RenameFilesParams) -> None:
             if was_open:
                 ls.state.open.add(f.new_uri)
                 ls.state.set_text(f.new_uri, text)
-            else:
+            elif ls.state.in_workspace(f.new_uri):
                 ls.state.load_from_disk(f.new_uri)
     ls.schedule()
 
@@ -311,7 +322,7 @@ def did_rename(ls: TdlServer, params: lsp.RenameFilesParams) -> None:
 def _result_id(ls: TdlServer, uri: str) -> str:
     """Identifies one file's diagnostics: the workspace version plus the diagnostics' own key, so an
     unchanged file is answered 'unchanged' (and the client keeps what it shows)."""
-    key = hash(tuple((d.code, d.message, d.range, d.severity) for d in ls.state.ws.diagnostics(uri).get(uri, [])))
+    key = hash(tuple((d.code, d.message, d.range, d.severity) for d in ls.state.file_diagnostics(uri)))
     return f"{key & 0xFFFFFFFFFFFF:x}"
 
 
@@ -346,18 +357,23 @@ def workspace_diagnostics(ls: TdlServer, params: lsp.WorkspaceDiagnosticParams):
 
 
 @server.feature(lsp.TEXT_DOCUMENT_COMPLETION,
-                lsp.CompletionOptions(trigger_characters=['"', "(", ",", " "], resolve_provider=False))
+                lsp.CompletionOptions(trigger_characters=['"', "(", ",", " ", "."], resolve_provider=False))
 @guarded(lambda: lsp.CompletionList(is_incomplete=False, items=[]))
 def completion(ls: TdlServer, params: lsp.CompletionParams):
     uri = params.text_document.uri
-    return features.completion(ls.state, uri, _pos(ls, uri, params.position))
+    pos = _pos(ls, uri, params.position)
+    trigger = params.context.trigger_character if params.context else None
+    in_code = python_code.completion(ls.state, uri, pos, trigger)  # inside setup:/actions/nodes: jedi
+    return in_code if in_code is not None else features.completion(ls.state, uri, pos)
 
 
 @server.feature(lsp.TEXT_DOCUMENT_DEFINITION)
 @guarded(list)
 def definition(ls: TdlServer, params: lsp.DefinitionParams):
     uri = params.text_document.uri
-    return features.definition(ls.state, uri, _pos(ls, uri, params.position))
+    pos = _pos(ls, uri, params.position)
+    in_code = python_code.definition(ls.state, uri, pos)
+    return in_code if in_code is not None else features.definition(ls.state, uri, pos)
 
 
 @server.feature(lsp.TEXT_DOCUMENT_REFERENCES)
@@ -378,7 +394,9 @@ def document_highlight(ls: TdlServer, params: lsp.DocumentHighlightParams):
 @guarded(None)
 def hover(ls: TdlServer, params: lsp.HoverParams):
     uri = params.text_document.uri
-    return features.hover(ls.state, uri, _pos(ls, uri, params.position))
+    pos = _pos(ls, uri, params.position)
+    in_code = python_code.hover(ls.state, uri, pos)
+    return in_code if in_code is not False else features.hover(ls.state, uri, pos)
 
 
 @server.feature(lsp.TEXT_DOCUMENT_PREPARE_RENAME)
@@ -429,7 +447,9 @@ def semantic_tokens(ls: TdlServer, params: lsp.SemanticTokensParams):
 @guarded(None)
 def signature_help(ls: TdlServer, params: lsp.SignatureHelpParams):
     uri = params.text_document.uri
-    return features.signature_help(ls.state, uri, _pos(ls, uri, params.position))
+    pos = _pos(ls, uri, params.position)
+    in_code = python_code.signature_help(ls.state, uri, pos)
+    return in_code if in_code is not False else features.signature_help(ls.state, uri, pos)
 
 
 @server.feature(lsp.TEXT_DOCUMENT_CODE_ACTION, lsp.CodeActionOptions(code_action_kinds=[lsp.CodeActionKind.QuickFix]))

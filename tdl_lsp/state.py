@@ -17,6 +17,7 @@ from pygls.uris import from_fs_path
 
 from tdl_core import Diagnostic, Range, Severity, Workspace
 from tdl_core.files import read_text
+from tdl_core.project import in_workspace, workspace_files
 from tdl_core.text import LineIndex, Position
 
 log = logging.getLogger("tdl_lsp")
@@ -102,6 +103,7 @@ class ServerState:
         self.markdown_hover = True  # what the client renders (set from its capabilities)
         self.markdown_completion = True
         self.snippets = True
+        self.python_warnings = True  # TDL204 in open documents (off if jedi/pyflakes are missing)
         # uri (or "*": the workspace checks) -> an internal error met while checking it; published as
         # one more diagnostic, so that a crash is never silent (see `internal_error_diagnostic`)
         self.internal_errors: dict[str, str] = {}
@@ -165,21 +167,29 @@ class ServerState:
         self._lines.pop(uri, None)
 
     def index_folder(self, folder: str, budget=None, progress=None) -> int:
-        """Index the .tdl files under `folder`. A `budget` (tdl_lsp.indexing.Budget) stops it when the
-        files, bytes or time run out; `progress(done, total)` is called as files are read."""
+        """Index the workspace's files under `folder`: those the project file (tdl.toml or
+        [tool.tdl]) names, exactly as `tdl check` finds them (tdl_core.project). A `budget`
+        (tdl_lsp.indexing.Budget) stops it when the files, bytes or time run out; `progress(done,
+        total)` is called as files are read."""
         count = 0
-        for root, dirs, files in os.walk(folder):
-            dirs[:] = sorted(d for d in dirs if not d.startswith(".") and d not in ("node_modules", "build", "install", "log"))
-            for name in sorted(files):  # a stable order: definitions and symbols come out the same every run
-                if name.endswith(".tdl"):
-                    if budget is not None and not budget.take(os.path.join(root, name)):
-                        return count
-                    if progress is not None and count % 100 == 0:
-                        progress(count, count + 100)
-                    uri = path_to_uri(os.path.join(root, name))
-                    if uri not in self.open and self.load_from_disk(uri):
-                        count += 1
+        files, _ = workspace_files(folder)
+        for n, path in enumerate(files):  # sorted: definitions and symbols come out the same every run
+            if budget is not None and not budget.take(str(path)):
+                break
+            if progress is not None and n % 100 == 0:
+                progress(n, len(files))
+            uri = path_to_uri(path)
+            if uri not in self.open and self.load_from_disk(uri):
+                count += 1
         return count
+
+    def in_workspace(self, uri: str) -> bool:
+        """Whether a file that appeared on disk belongs to the workspace of one of the roots (an
+        open document always does)."""
+        path = uri_to_path(uri)
+        if uri in self.open or path is None or not self.roots:
+            return True
+        return any(in_workspace(root, path) for root in filter(None, map(uri_to_path, self.roots)))
 
     def forget_folder(self, folder: str) -> None:
         """Drop the documents under a folder that left the workspace, unless an editor has them open
@@ -209,7 +219,7 @@ class ServerState:
     def diagnostics_for(self, uri: str) -> list[lsp.Diagnostic]:
         lines = self.lines(uri)
         try:
-            diags = self.ws.diagnostics(uri).get(uri, [])
+            diags = self.file_diagnostics(uri)
         except Exception as e:  # noqa: BLE001
             log.exception("the checks of %s failed", uri)
             self.internal_errors["*"] = f"{type(e).__name__}: {e}"
@@ -218,6 +228,18 @@ class ServerState:
         if error:
             diags = diags + [internal_error_diagnostic(uri, error)]
         return [self.lsp_diagnostic(d, lines) for d in diags]
+
+    def file_diagnostics(self, uri: str, core: list[Diagnostic] | None = None) -> list[Diagnostic]:
+        """The core's diagnostics of a file, plus, for a document open in the editor, the Python
+        warnings of its code blocks (TDL204, tdl_lsp.python_code: pyflakes on the virtual modules)."""
+        diags = self.ws.diagnostics(uri).get(uri, []) if core is None else core
+        if uri in self.open and self.python_warnings:
+            from . import python_code
+
+            extra = python_code.lint_document(self.ws.document(uri))
+            if extra:
+                diags = sorted(diags + extra, key=lambda d: (d.range.start, d.range.end, d.code))
+        return diags
 
     def _all_diagnostics(self) -> dict[str, list[Diagnostic]]:
         """Every file's diagnostics; if the workspace checks fail, each file's own (per-document)
@@ -242,6 +264,7 @@ class ServerState:
         out = {}
         all_diags = self._all_diagnostics()
         for uri, diags in all_diags.items():
+            diags = self.file_diagnostics(uri, diags)
             error = self.internal_errors.get(uri) or self.internal_errors.get("*")
             if error:
                 diags = diags + [internal_error_diagnostic(uri, error)]
