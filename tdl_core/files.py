@@ -34,8 +34,24 @@ def find_tdl_files(paths: list[str]) -> tuple[list[Path], list[LoadError]]:
             errors.append(LoadError(p, "no such file or folder"))
         else:
             errors.append(LoadError(p, "not a regular file or folder"))
-    unique = list(dict.fromkeys(files))
-    return unique, errors
+    return _distinct(files), errors
+
+
+def _distinct(files: list[Path]) -> list[Path]:
+    """`files` without the ones reached twice (a symlink to another, `x/../d/a.tdl` beside `d/a.tdl`):
+    a file is read once, under the first name it was given, never reported a duplicate of itself."""
+    seen: set = set()
+    out = []
+    for f in files:
+        try:
+            st = os.stat(f)
+            key = (st.st_dev, st.st_ino)
+        except OSError:
+            key = os.path.realpath(f)
+        if key not in seen:
+            seen.add(key)
+            out.append(f)
+    return out
 
 
 def read_text(path: Path) -> tuple[str | None, LoadError | None]:

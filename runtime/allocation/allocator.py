@@ -45,6 +45,19 @@ ILP_MAX_PAIRS = 4000
 """``default`` runs the exact ILP only up to this many allowed (robot, sub-task) pairs."""
 HEURISTIC_SHARE = 0.3
 """Share of the budget the heuristic may use when the ILP runs after it."""
+PAIRS_PER_SECOND = 5_000_000
+"""(robot, sub-task) pairs the dense arrays and the assignment handle per second of budget, measured
+conservatively (3000 robots x 1800 sub-tasks: 0.5 s; 10000 x 6000: 6.9 s and 1.3 GB). A larger
+instance is refused up front (``TooLarge``) instead of overrunning its time limit."""
+
+
+ALWAYS_PAIRS = 1_000_000
+"""Up to this many pairs (about 0.1 s of work) an instance is never refused, however small the limit:
+the solvers stop at the deadline and the answer is still valid."""
+
+
+class TooLarge(ValueError):
+    """The instance cannot be allocated within the time limit; the message says what limit would do."""
 
 
 def allocate(
@@ -67,6 +80,16 @@ def allocate(
     if time_limit is not None and not (time_limit > 0 and math.isfinite(time_limit)):
         raise ValueError(f"time limit must be a positive number of seconds, got {time_limit!r}")
     budget = DEFAULT_TIME_LIMIT[method] if time_limit is None else time_limit
+    if math.isfinite(budget):
+        slots = sum(len(t.tasks) for t in composite_tasks)
+        pairs = len(robots) * slots
+        if pairs > max(ALWAYS_PAIRS, budget * PAIRS_PER_SECOND):
+            need = math.ceil(pairs / PAIRS_PER_SECOND)
+            raise TooLarge(
+                f"{len(robots)} robots x {slots} sub-tasks = {pairs:,} (robot, sub-task) pairs cannot be "
+                f"allocated within {budget:g} s (about {PAIRS_PER_SECOND:,} pairs per second); give a time "
+                f"limit of at least {need} s, or use --method thesis"
+            )
     problem = build_problem(robots, composite_tasks, cost_model)
     feas = Feasibility(problem)
     if method == "thesis":

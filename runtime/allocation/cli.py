@@ -15,7 +15,7 @@ import math
 import sys
 from collections.abc import Sequence
 
-from .allocator import DEFAULT_TIME_LIMIT, METHODS, allocate
+from .allocator import DEFAULT_TIME_LIMIT, METHODS, TooLarge, allocate
 from .instance import InstanceError, loads, parse_instance
 
 EXIT_OK = 0
@@ -74,7 +74,11 @@ def run(args: argparse.Namespace) -> int:
     except InstanceError as error:
         print(f"tdl allocate: {args.instance}: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    result = allocate(instance.robots, instance.composite_tasks, method=args.method, time_limit=args.time_limit)
+    try:
+        result = allocate(instance.robots, instance.composite_tasks, method=args.method, time_limit=args.time_limit)
+    except TooLarge as error:  # said up front, instead of overrunning the time limit
+        print(f"tdl allocate: {args.instance}: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     print(json.dumps(result.to_json(), indent=2, allow_nan=False))
     return EXIT_OK
 

@@ -86,3 +86,15 @@ def test_check_accepts_what_build_can_write_and_build_writes_it(tmp_path):
     assert r.returncode == 1 and "[TDL401]" in r.stdout
     r = run("build", str(tmp_path / "p"), "-o", str(tmp_path / "out2"))
     assert r.returncode == 1 and "[TDL401]" in r.stdout and not (tmp_path / "out2").exists()
+
+
+def test_allocate_says_up_front_when_the_time_limit_cannot_be_met(tmp_path):
+    from runtime.allocation import allocate
+    from runtime.allocation.allocator import TooLarge
+    from runtime.allocation.random_instances import random_instance
+
+    robots, tasks = random_instance(1, 2000, 200)  # 2000 x 600 = 1.2M pairs
+    with pytest.raises(TooLarge, match=r"2000 robots x 600 sub-tasks = 1,200,000 .* at least 1 s"):
+        allocate(robots, tasks, time_limit=0.05)
+    assert allocate(robots, tasks, time_limit=1.0).served > 0
+    assert allocate(robots, tasks, method="thesis").served > 0  # no time limit: never refused

@@ -128,3 +128,16 @@ def test_names_longer_than_a_file_name_are_tdl401():
             '    rosNode pkg_x("exe", "' + "m" * 251 + '"):\n        Parameters:\n            a: 1\n')
     assert [(d.code, d.range.start.line) for d in diagnostics(node)] == [("TDL401", 3), ("TDL401", 5)]
     assert not diagnostics(node.replace("n" * 253, "n" * 252).replace("m" * 251, "m" * 250))
+
+
+def test_the_same_file_reached_twice_is_read_once(tmp_path):
+    from tdl_core.files import load_workspace
+
+    d = tmp_path / "d"
+    d.mkdir()
+    (d / "a.tdl").write_text("robot r:\n    simpleAction go():\n        pass\n")
+    (d / "link.tdl").symlink_to(d / "a.tdl")
+    (tmp_path / "x").mkdir()
+    ws, errors = load_workspace([str(d), str(tmp_path / "x" / ".." / "d" / "a.tdl"), str(d / "link.tdl")])
+    assert not errors and len(ws.files) == 1
+    assert not [x for x in ws.all_diagnostics() if x.code == "TDL101"]
