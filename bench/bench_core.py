@@ -48,7 +48,7 @@ def clear_caches() -> None:
     for module in (checks, tdl_parser):
         for value in vars(module).values():
             clear = getattr(value, "cache_clear", None)
-            if clear is not None and value is not tdl_parser._parser:
+            if clear is not None and value is not tdl_parser._build_parser:
                 clear()
 
 

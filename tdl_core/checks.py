@@ -47,9 +47,12 @@ def python_syntax_error(source: str) -> tuple[str, int, int, int | None, int | N
     """The first syntax error of `source` as (message, line, column, end line, end column), 0-based,
     or None. Cached by text: while a user types, only the edited block is parsed again."""
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # invalid escape sequences etc. are Python's business
+        if _warnings_ignored:  # inside _check_python_blocks: its one catch_warnings covers this parse
             ast.parse(source)
+        else:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # invalid escape sequences etc. are Python's business
+                ast.parse(source)
     except SyntaxError as e:
         if e.lineno is None and "\0" in source:  # "cannot contain null bytes": point at the first one
             return _null_byte(str(e.msg or e), source)
@@ -220,8 +223,30 @@ def _name_too_long(kind: str, name: str, file: str, rng) -> Diagnostic | None:
                       f"('…{suffix}'): {size} bytes, at most {limit}", file, rng)
 
 
+_warnings_ignored = False
+
+
+def _check_python_blocks(doc: Document) -> None:
+    """Fill python_syntax_error's cache for every Python block of `doc` under one catch_warnings
+    (entering it costs about as much as parsing a small block: once per block made a cold check of a
+    large workspace half as slow again)."""
+    global _warnings_ignored
+    sources = [b.dedented for r in doc.robots for b in r.code_blocks() if b.language == "python"]
+    if len(sources) < 2 or _warnings_ignored:
+        return
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _warnings_ignored = True
+        try:
+            for source in sources:
+                python_syntax_error(source)
+        finally:
+            _warnings_ignored = False
+
+
 def check_document(doc: Document) -> list[Diagnostic]:
     """Per-document checks that need no other file: embedded code, ROS names, duplicates in a robot."""
+    _check_python_blocks(doc)
     out: list[Diagnostic] = []
     f = doc.file
     for robot in doc.robots:

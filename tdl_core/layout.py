@@ -13,7 +13,7 @@ from lark.lark import PostLex
 
 from .text import indent_width
 
-CODE_HEADERS = frozenset({"SETUP", "SIMPLEACTION", "PARAMETERS"})
+CODE_HEADERS = frozenset({"SETUP", "SIMPLEACTION", "PARAMETERS", "SA_LINE"})  # SA_LINE: a whole header
 
 
 @dataclass

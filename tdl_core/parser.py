@@ -36,11 +36,20 @@ def _positioned(node) -> bool:
 
 _lock = threading.Lock()
 _SKELETON = True  # parse code blocks' first and last lines only (layout.skeleton); False for tests
+_FAST_REFS = True  # lex well-formed reference and header lines as one token each; False for tests
+_FAST_ONLY = frozenset({"REF_LINE", "SA_LINE", "COMPOSITE_LINE", "TASK_LINE"})  # never named in a message
+_FAST_ALTERNATIVES = re.compile(r"^[ \t]*\| (?:REF_LINE|SA_LINE|COMPOSITE_LINE|TASK_LINE)\b.*$", re.M)
 
 
-@lru_cache(maxsize=1)
 def _parser() -> tuple[Lark, layout.TdlIndenter]:
+    return _build_parser(_FAST_REFS)
+
+
+@lru_cache(maxsize=2)
+def _build_parser(fast_refs: bool) -> tuple[Lark, layout.TdlIndenter]:
     grammar = resources.files(__package__).joinpath("tdl.lark").read_text(encoding="utf-8")
+    if not fast_refs:  # the grammar as it reads without the one-token lines
+        grammar = _FAST_ALTERNATIVES.sub("", grammar)
     post = layout.TdlIndenter()
     lark = Lark(grammar, parser="lalr", lexer="contextual", postlex=post, start=START_SYMBOLS,
                 propagate_positions=_positioned, maybe_placeholders=True, cache=False)
@@ -67,7 +76,7 @@ def _describe(terminal: str) -> str:
 
 def _expected(names) -> str:
     # The end of a block, or of the fragment being re-parsed, is named only when nothing else fits.
-    names = set(names)
+    names = set(names) - _FAST_ONLY
     wanted = sorted({_describe(n) for n in names - {"_DEDENT", "$END"}}
                     or {_describe(n) for n in names & {"_DEDENT", "$END"}} or {"something else"})
     if len(wanted) > 6:
@@ -111,6 +120,7 @@ def _token_failure(text: str, e: UnexpectedToken, post: layout.TdlIndenter) -> _
                     if t.isupper() or t.startswith("$")} or expected
     except (AttributeError, KeyError, TypeError):
         pass
+    expected -= _FAST_ONLY
     # The last real token before the failing one: a missing ':' is reported right after the name,
     # not after a trailing comment or at the next line.
     prev = post.prev_real if tok is post.last_real else post.last_real
@@ -135,9 +145,10 @@ def _token_failure(text: str, e: UnexpectedToken, post: layout.TdlIndenter) -> _
         return _Failure(pos, pos, f"unexpected end of line; expected {_expected(expected)}")
     value = str(tok)
     start = tok.start_pos or 0
-    if tok.type == "CODE_LINE":
+    if tok.type == "CODE_LINE" or tok.type in _FAST_ONLY:
         # The contextual lexer found no TDL token here and lark's fallback lexer matched the rest of
-        # the line as code: name the first character or word only.
+        # the line as code (or as an action reference, which outranks code there): name the first
+        # character or word only.
         string = _STRING_RE.match(value)
         if string:
             return _Failure(start, start + string.end(), f"unexpected string {string.group()}; "
@@ -407,6 +418,7 @@ class _Builder:
 
     def _recovered_name(self, head: Tree | None, m: re.Match | None, header: layout.Line) -> tuple[str, Range]:
         if head is not None:
+            _unfold(head)
             tok = head.children[1]
             return str(tok), self.tok_range(tok)
         if m:
@@ -505,6 +517,7 @@ class _Builder:
             elif kind == "setup":
                 setup = self._code(m.children[1], "python")
             elif kind == "simple_action":
+                _unfold(m)
                 name_tok = m.children[1]
                 params = self._params(m.children[2])
                 code = self._code(m.children[3], "python")
@@ -549,20 +562,22 @@ class _Builder:
         return CodeBlock(language, raw, dedented, self.index.range(start, end), first, stripped)
 
     def _composite(self, item: Tree) -> CompositeTask:
-        head = item.children[0]
+        head = _unfold(item.children[0])
         name_tok = head.children[1]
         tasks = tuple(self._task(t) for t in item.children[1:])
         return CompositeTask(str(name_tok), self.file, self.tree_range(item), self.tok_range(name_tok),
                              self._params(head.children[2]), tasks)
 
     def _task(self, t: Tree) -> Task:
-        head = t.children[0]
+        head = _unfold(t.children[0])
         name_tok = head.children[1]
         refs = tuple(self._action_ref(r) for r in t.children[1:])
         return Task(str(name_tok), self.tree_range(t), self.tok_range(name_tok), refs)
 
     def _action_ref(self, r: Tree) -> ActionRef:
         name_tok = r.children[0]
+        if name_tok.type == "REF_LINE":
+            return self._ref_line(name_tok)
         fields: dict = {"after": [], "after_ranges": [], "args": [], "arg_ranges": [],
                         "positional": [], "positional_ranges": []}
         for opt in r.children[1:]:
@@ -604,6 +619,104 @@ class _Builder:
             fields[key] = tuple(fields[key])
         return ActionRef(str(name_tok), self.tree_range(r), self.tok_range(name_tok), args_range=args_range,
                          **fields)
+
+    def _ref_line(self, tok: Token) -> ActionRef:
+        """The ActionRef of a REF_LINE token: what `_action_ref` makes of the same line read token by
+        token (the grammar's REF_LINE matches only such lines, on one line, without comments)."""
+        value = str(tok)
+        line = self._base_line - 1 + tok.line
+        col = tok.column - 1
+
+        def at(a: int, b: int) -> Range:
+            return Range(Position(line, col + a), Position(line, col + b))
+
+        pieces = [(m.lastgroup, m.group(m.lastgroup), m.start(m.lastgroup), m.end(m.lastgroup))
+                  for m in _REF_PIECE.finditer(value)]
+        name, name_end = pieces[0][1], pieces[0][3]
+        fields: dict = {}
+        after, after_ranges, args, arg_ranges, positional, positional_ranges = [], [], [], [], [], []
+        i, n = 2, len(pieces) - 2  # after the name and '(', before the closing ')' and ':'
+        while i < n:
+            kind, text, a, b = pieces[i]
+            if kind == "name" and text == "id":  # id = "x"
+                _, s, sa, sb = pieces[i + 2]
+                fields["id"], fields["id_range"] = _unquote(s), at(sa, sb)
+                i += 3
+            elif kind == "name" and text == "sync":  # sync ( n )
+                fields["sync"] = int(pieces[i + 2][1])
+                fields["sync_range"] = at(a, pieces[i + 3][3])
+                i += 4
+            elif kind == "name" and text == "after":  # after ( "x" , ... )
+                i += 2
+                while pieces[i][1] != ")":
+                    if pieces[i][0] == "str":
+                        after.append(_unquote(pieces[i][1]))
+                        after_ranges.append(at(pieces[i][2], pieces[i][3]))
+                    i += 1
+                i += 1
+            elif kind == "name" and text == "args":  # args = value | args = ( value , ... )
+                i += 2
+                closing = pieces[i][1] == "("
+                while True:
+                    k, t, va, vb = pieces[i]
+                    if k in ("str", "num"):
+                        args.append(_unquote(t) if k == "str" else t)
+                        arg_ranges.append(at(va, vb))
+                        if not closing:
+                            i += 1
+                            break
+                    elif t == ")":
+                        i += 1
+                        break
+                    i += 1
+            elif kind in ("str", "num"):
+                args.append(_unquote(text) if kind == "str" else text)
+                arg_ranges.append(at(a, b))
+                i += 1
+            elif kind == "name":
+                positional.append(text)
+                positional_ranges.append(at(a, b))
+                i += 1
+            else:  # ','
+                i += 1
+        close = pieces[-2][2]
+        open_ = pieces[1][2]
+        return ActionRef(name, at(0, len(value)), at(0, name_end), after=tuple(after),
+                         after_ranges=tuple(after_ranges), args=tuple(args), arg_ranges=tuple(arg_ranges),
+                         positional=tuple(positional), positional_ranges=tuple(positional_ranges),
+                         args_range=at(open_, close + 1), **fields)
+
+
+# The pieces of a REF_LINE token (already known to be well formed): strings, numbers, names, punctuation.
+_REF_PIECE = re.compile(r"""[ \t]*(?:(?P<str>"(?:\\[^\n\r]|[^"\\\n\r])*"|'(?:\\[^\n\r]|[^'\\\n\r])*')"""
+                        r"|(?P<num>-?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+))|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
+                        r"|(?P<punct>[(),=:]))")
+
+
+_HEAD_LINE = re.compile(r"([A-Za-z]+)[ \t]+([A-Za-z_][A-Za-z0-9_]*)[ \t]*\(([^)]*)\)")
+_HEAD_KEYWORDS = {"SA_LINE": "SIMPLEACTION", "COMPOSITE_LINE": "COMPOSITETASK", "TASK_LINE": "TASK"}
+_PARAM_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _unfold(tree: Tree) -> Tree:
+    """A tree whose first child is a one-token header line (SA_LINE, COMPOSITE_LINE, TASK_LINE) gets
+    the children the same line has when read token by token: keyword, NAME, params (with the meta
+    the model reads); in place, and returned. Any other tree is returned as it is."""
+    head = tree.children[0] if tree.children else None
+    if not isinstance(head, Token) or head.type not in _HEAD_KEYWORDS:
+        return tree
+    m = _HEAD_LINE.match(head)
+
+    def tok(kind: str, a: int, b: int) -> Token:
+        return Token(kind, head[a:b], head.start_pos + a, head.line, head.column + a,
+                     head.line, head.column + b, head.start_pos + b)
+
+    names = [tok("NAME", m.start(3) + p.start(), m.start(3) + p.end()) for p in _PARAM_NAME.finditer(m.group(3))]
+    params = Tree("params", names)
+    params.meta.start_pos, params.meta.end_pos = head.start_pos + m.start(3) - 1, head.start_pos + m.end()
+    params.meta.empty = False
+    tree.children[:1] = [tok(_HEAD_KEYWORDS[head.type], 0, m.end(1)), tok("NAME", m.start(2), m.end(2)), params]
+    return tree
 
 
 def _unquote(tok: Token) -> str:
