@@ -109,6 +109,8 @@ class Agent:
         self.peers: dict[str, Peer] = {}
         self.job: Job | None = None
         self.finished: list[dict] = []  # last sub-tasks this robot finished (for a new leader)
+        self.ignored: set = set()  # forged awards already logged once
+        self.bids: dict[tuple[int, int], tuple] = {}  # (term, auction) -> (keys bid on, ledger epoch then)
         self.ledger: dict | None = None  # latest mission state seen (highest term, seq)
         self.leader: Auctioneer | None = None
         self.last_beat = -math.inf
@@ -176,7 +178,7 @@ class Agent:
             reason = ("timed out" if timed_out else error if error is not None else "returned False")
             reason = f"{step['name']}: {reason}"
             out.append(self._progress(job, "failed", now, reason))
-            self._finish(job, "failed")
+            self._finish(job, "failed", reason)
         else:
             out.append(self._progress(job, "completed", now))
             job.step += 1
@@ -277,6 +279,10 @@ class Agent:
         for item in msg["items"]:
             if self._capable(item):
                 costs[item["key"]] = self.cost(item)
+        seen_epoch = 0 if self.ledger is None else self.ledger.get("epoch", 0)
+        self.bids[(msg["term"], msg["auction"])] = (set(costs), seen_epoch)
+        while len(self.bids) > 8:
+            self.bids.pop(next(iter(self.bids)))
         self.stats["sent"] += 1
         out.append(Publish(P.REPORTS, P.encode("tdl.bid", term=msg["term"], auction=msg["auction"],
                                                robot=self.name, costs=costs)))
@@ -287,12 +293,25 @@ class Agent:
             return 0.0
         return distance_m(self.position[0], self.position[1], item["lat"], item["lng"])
 
+    def _bid_on(self, award: dict) -> bool:
+        """An award answers a bid: this robot bid on its key in that auction, and its epoch is newer
+        than every epoch the robot had seen when it bid (epochs only grow)."""
+        keys, seen_epoch = self.bids.get((award["term"], award["auction"]), ((), 0))
+        return award["key"] in keys and award["epoch"] > seen_epoch
+
     def _on_award(self, msg: dict, now: float, out: list) -> None:
         if msg["robot"] != self.name or not self._from_leader(msg["term"]):
             return
         job = self.job
         if job is not None and job.key == msg["key"] and job.epoch == msg["epoch"]:
             accept = True  # a repeated award
+        elif not self._bid_on(msg):
+            if (msg["key"], msg["epoch"]) in self.ignored:
+                return
+            self.ignored.add((msg["key"], msg["epoch"]))
+            out.append(Log("warn", f"ignored an award of {msg['key']} (epoch {msg['epoch']}) that answers no bid "
+                                   f"of this robot (term {msg['term']}, auction {msg['auction']})"))
+            return
         elif self.free():
             accept = all(self._capable({"actions": [[s["name"], len(s.get("args", ()))]]}) for s in msg["steps"])
             if accept:
@@ -356,8 +375,11 @@ class Agent:
         self.job = None
         self.state = "idle" if self.state == "busy" else self.state
 
-    def _finish(self, job: Job, outcome: str) -> None:
-        self.finished = (self.finished + [{"key": job.key, "epoch": job.epoch, "outcome": outcome}])[-20:]
+    def _finish(self, job: Job, outcome: str, reason: str | None = None) -> None:
+        entry = {"key": job.key, "epoch": job.epoch, "outcome": outcome}
+        if reason:
+            entry["reason"] = reason[:500]
+        self.finished = (self.finished + [entry])[-20:]
         self.job = None
         if self.state == "busy":
             self.state = "idle"

@@ -322,7 +322,7 @@ class Auctioneer:
                     t["done"] = len(t["steps"])
                     self._task_completed(m, c, t, now)
                 else:
-                    self._retry(c, t, now, "failed", "failed (reported by heartbeat)", exclude=True)
+                    self._retry(c, t, now, "failed", f.get("reason") or "failed", exclude=True)
                 self.dirty = True
         job = hb.get("assignment")
         if job is None:
@@ -437,10 +437,15 @@ class Auctioneer:
                             c["detail"] = f"no live robot implements every action of sub-task {t['name']!r} ({acts})"
                             self._update_mission(m, now)
                             self.dirty = True
-                    elif c["reason"] != "no_capable_robot":
+                    elif t["excluded"]:  # every capable robot failed it: give up, saying why
+                        self._end_composite(c, "failed", "no_capable_robot_left",
+                                            f"sub-task {t['name']!r}: every live robot that implements {acts} "
+                                            f"failed it ({', '.join(t['excluded'])})", now)
+                        self._update_mission(m, now)
+                        self.dirty = True
+                    elif c["reason"] != "no_capable_robot":  # its robot was lost: wait for one
                         c["reason"] = "no_capable_robot"
-                        c["detail"] = (f"sub-task {t['name']!r} waits: no live robot left that implements "
-                                       f"{acts} (excluded: {', '.join(t['excluded']) or 'none'})")
+                        c["detail"] = f"sub-task {t['name']!r} waits for a live robot that implements {acts}"
                         self.dirty = True
                     continue
                 if c["status"] == "unallocatable":
@@ -524,7 +529,8 @@ class Auctioneer:
             c["reason"], c["detail"] = None, None
             self.stats["awards"] += 1
             timeout = self.ledger["missions"][m["id"]].get("action_timeout")
-            fields = {"term": self.term, "robot": asg.robot, "key": asg.task, "epoch": epoch, "steps": t["steps"]}
+            fields = {"term": self.term, "auction": a["id"], "robot": asg.robot, "key": asg.task, "epoch": epoch,
+                      "steps": t["steps"]}
             if timeout is not None:
                 fields["action_timeout"] = timeout
             self.outbox.append((P.AUCTION, P.encode("tdl.award", **fields)))

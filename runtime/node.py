@@ -96,9 +96,23 @@ class TaskAllocationNode:
             self.drop(topic, text, e)
             return
         with self.lock:
-            self.apply(self.agent.handle(topic, msg, self.now()))
+            try:
+                self.apply(self.agent.handle(topic, msg, self.now()))
+            except Exception as e:  # a bug must not take the robot down: say so, keep going
+                self._bug(e, f"handling {msg['schema']}")
+
+    def _bug(self, e: Exception, what: str) -> None:
+        import traceback
+
+        self._log("error", f"internal error {what}: {type(e).__name__}: {e}\n{traceback.format_exc()}")
 
     def on_tick(self) -> None:
+        try:
+            self._tick()
+        except Exception as e:
+            self._bug(e, "in the timer")
+
+    def _tick(self) -> None:
         with self.lock:
             now = self.now()
             self._sense()
@@ -140,8 +154,16 @@ class TaskAllocationNode:
             elif isinstance(e, CancelAction):
                 self.context.cancel()
             elif isinstance(e, Log):
-                log = self.node.get_logger()
-                {"info": log.info, "warn": log.warning, "error": log.error}[e.level](e.text)
+                self._log(e.level, e.text)
+
+    def _log(self, level: str, text: str) -> None:
+        log = self.node.get_logger()  # rclpy: one severity per call site, so one call per level
+        if level == "error":
+            log.error(text)
+        elif level == "warn":
+            log.warning(text)
+        else:
+            log.info(text)
 
     def _start(self, e: StartAction) -> None:
         self.action_token += 1

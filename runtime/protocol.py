@@ -168,6 +168,7 @@ def _check_robot(m: dict, path: str) -> None:
         _str(f, "key", p, limit=3 * MAX_NAME + 2)
         _int(f, "epoch", p, lo=1)
         _enum(f, "outcome", p, ("completed", "failed"))
+        _str(f, "reason", p, optional=True, limit=500)
 
 
 def _check_submit(m: dict, path: str) -> None:
@@ -237,6 +238,7 @@ def _check_call(m: dict, path: str) -> None:
 
 def _check_award(m: dict, path: str) -> None:
     _int(m, "term", path, lo=1)
+    _int(m, "auction", path, lo=1)
     _str(m, "robot", path)
     _str(m, "key", path, limit=3 * MAX_NAME + 2)
     _int(m, "epoch", path, lo=1)

@@ -37,6 +37,19 @@ ACTIONS = {
     "weld": '''    simpleAction weld(seam):
         note("weld " + str(seam))
 ''',
+    "flaky": '''    simpleAction flaky():
+        note("flaky")
+        if robot_name == "alpha":
+            raise RuntimeError("flaky fails on alpha")
+        if robot_name == "bravo":
+            return False
+        if robot_name == "charlie":
+            while tdl.sleep(0.05):
+                pass
+            note("flaky cancelled")
+            return None
+        note("flaky done")
+''',
     "stall": '''    simpleAction stall():
         note("stall")
         while tdl.sleep(0.05):
@@ -89,23 +102,19 @@ compositeTask Short(lat, lng):
     task job():
         work(args=("1")):
 
-compositeTask Fragile(lat, lng):
+compositeTask Medium(lat, lng):
     task job():
-        fail():
+        work(args=("3")):
+
+compositeTask Flaky(lat, lng):
+    task job():
+        flaky():
 
 compositeTask Weld(lat, lng):
     task job():
         say(args=("weld")):
     task weld():
         weld(args=("seam")):
-
-compositeTask Refusing(lat, lng):
-    task job():
-        refuse():
-
-compositeTask Stalling(lat, lng):
-    task job():
-        stall():
 '''
 
 

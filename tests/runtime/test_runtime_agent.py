@@ -150,8 +150,10 @@ def test_a_composite_fails_once_every_capable_robot_failed_it():
     bus.submit(submit_text("m", {"Solo": SOLO}, [{"id": "c", "name": "Solo", "lat": 60.0, "lng": 5.0}]))
     bus.run(bus.now + 10)
     c = composite(bus, "m", "c")
-    assert c["status"] == "running" and c["reason"] == "no_capable_robot"  # waits: none left to try
+    assert c["status"] == "failed" and c["reason"] == "no_capable_robot_left", c
+    assert "r0, r1" in c["detail"]
     assert [a["outcome"] for a in c["tasks"][0]["attempts"]] == ["failed", "failed"]
+    assert bus.mission("m")["status"] == "failed"
 
 
 def test_a_robot_that_dies_mid_action_is_replaced_and_nothing_completed_is_lost():
@@ -258,7 +260,7 @@ def test_forged_and_stale_messages_change_nothing():
     forged = [
         (P.REPORTS, P.encode("tdl.progress", robot="r9", key=key, epoch=before["epoch"], step=0, event="completed", time=1.0)),
         (P.REPORTS, P.encode("tdl.progress", robot=before["robot"], key=key, epoch=99, step=0, event="failed", time=1.0)),
-        (P.AUCTION, P.encode("tdl.award", term=0 + 1 - 1 or 1, robot="r1", key="m/c/job", epoch=1, steps=[])),
+        (P.AUCTION, P.encode("tdl.award", term=1, auction=1, robot="r1", key="m/c/job", epoch=1, steps=[])),
         (P.REPORTS, P.encode("tdl.bid", term=1, auction=999, robot="r1", costs={key: 0.0})),
         (P.MISSIONS, P.encode("tdl.cancel", mission="no-such-mission")),
     ]
@@ -297,7 +299,7 @@ def test_malformed_messages_are_rejected_with_the_reason(text, why):
 
 
 def test_a_message_on_the_wrong_topic_is_rejected():
-    text = P.encode("tdl.award", term=1, robot="a", key="m/c/t", epoch=1, steps=[])
+    text = P.encode("tdl.award", term=1, auction=1, robot="a", key="m/c/t", epoch=1, steps=[])
     assert P.decode(text, P.AUCTION)["robot"] == "a"
     with pytest.raises(P.ProtocolError, match="does not belong"):
         P.decode(text, P.REPORTS)
