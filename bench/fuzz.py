@@ -85,7 +85,7 @@ def fuzz(seconds: float, seed: int) -> int:
 
 
 SCALE = {
-    "5 MB valid": lambda: hostile.valid_file(12_000, 10),
+    "5 MB valid": lambda: hostile.valid_file(7_400, 10),
     "5 MB, an error in every robot": lambda: hostile.error_in_every_robot(60_000),
     "200k distinct parameters": lambda: hostile.many_parameters(200_000),
     "200k duplicate parameters": lambda: hostile.many_parameters(200_000, distinct=False),
@@ -103,12 +103,14 @@ def scale(names: list[str] | None, timeout: float) -> None:
             path = Path(tmp) / "big.tdl"
             path.write_text(text, encoding="utf-8")
             lines = text.count("\n")
-            code = ("import resource, sys, time; from tdl_cli.main import main; t = time.perf_counter(); "
+            # Peak RSS from VmHWM (ru_maxrss survives exec on Linux: it would be this process's).
+            code = ("import re, sys, time; from tdl_cli.main import main; t = time.perf_counter(); "
                     "rc = main(['check', '--format', 'json', sys.argv[1]]); "
-                    "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, rc, "
-                    "file=sys.stderr)")
+                    "hwm = re.search(r'VmHWM:\\s*(\\d+)', open('/proc/self/status').read()).group(1); "
+                    "print(time.perf_counter() - t, hwm, rc, file=sys.stderr)")
             try:
-                r = subprocess.run([sys.executable, "-c", code, str(path)], cwd=REPO, capture_output=True, text=True,
+                r = subprocess.run([sys.executable, "-c", code, str(path)], cwd=REPO, stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.PIPE, text=True,
                                    timeout=timeout, env=dict(os.environ, PYTHONPATH=str(REPO)))
                 seconds, rss_kb, rc = r.stderr.strip().splitlines()[-1].split()
                 seconds = float(seconds)

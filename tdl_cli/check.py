@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import sys
+from functools import lru_cache
 
 from tdl_core import Diagnostic, Severity, load_workspace
 
@@ -17,6 +18,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-v", "--verbose", action="store_true", help="print the traceback of an internal error")
 
 
+@lru_cache(maxsize=4096)
 def display_path(path: str) -> str:
     try:
         rel = os.path.relpath(path)
@@ -50,8 +52,8 @@ def report(ws, load_errors, diags, fmt: str, out=sys.stdout) -> int:
         rows = [as_json(d) for d in diags]
         rows += [{"file": e.path, "line": 1, "column": 1, "end_line": 1, "end_column": 1, "severity": "error",
                   "code": "TDL000", "message": e.message} for e in load_errors]
-        json.dump(rows, out, indent=2)
-        out.write("\n")
+        # One diagnostic per line (json.dump with indent= is pure Python: 9 s for 100k diagnostics).
+        out.write("[\n" + ",\n".join("  " + json.dumps(r) for r in rows) + "\n]\n" if rows else "[]\n")
     else:
         for e in load_errors:
             # file:1:1 so that editors' problem matchers place it too
