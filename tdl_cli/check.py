@@ -13,7 +13,9 @@ from tdl_core import Diagnostic, Severity, load_workspace
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("paths", nargs="+", metavar="PATH", help=".tdl files or folders (searched recursively)")
-    p.add_argument("--format", choices=["text", "json"], default="text")
+    p.add_argument("--format", choices=["text", "json"], default="text",
+                   help="text: file:line:col: severity: message [code] lines and a summary (default); "
+                        "json: a list of {file, line, column, end_line, end_column, severity, code, message, related}")
     p.add_argument("--no-hints", action="store_true", help="do not print hints (e.g. unused actions)")
     p.add_argument("-v", "--verbose", action="store_true", help="print the traceback of an internal error")
 
@@ -28,14 +30,24 @@ def display_path(path: str) -> str:
 
 
 def as_json(d: Diagnostic) -> dict:
-    return {"file": display_path(d.file), "line": d.range.start.line + 1, "column": d.range.start.column + 1,
-            "end_line": d.range.end.line + 1, "end_column": d.range.end.column + 1,
-            "severity": d.severity.value, "code": d.code, "message": d.message}
+    row = {"file": display_path(d.file), "line": d.range.start.line + 1, "column": d.range.start.column + 1,
+           "end_line": d.range.end.line + 1, "end_column": d.range.end.column + 1,
+           "severity": d.severity.value, "code": d.code, "message": d.message}
+    if d.related:  # the other places that explain it (as the LSP's related information)
+        row["related"] = [{"file": display_path(r.file), "line": r.range.start.line + 1,
+                           "column": r.range.start.column + 1, "message": r.message} for r in d.related]
+    return row
+
+
+# Related information that the one-line text output names: a duplicate's first definition or use.
+_RELATED_IN_TEXT = {"first definition": "first defined at", "first use": "first used at"}
 
 
 def as_text(d: Diagnostic) -> str:
+    where = "".join(f" ({_RELATED_IN_TEXT[r.message]} {display_path(r.file)}:{r.range.start.line + 1})"
+                    for r in d.related if r.message in _RELATED_IN_TEXT)
     return (f"{display_path(d.file)}:{d.range.start.line + 1}:{d.range.start.column + 1}: "
-            f"{d.severity.value}: {d.message} [{d.code}]")
+            f"{d.severity.value}: {d.message}{where} [{d.code}]")
 
 
 def collect(paths: list[str], hints: bool = True):

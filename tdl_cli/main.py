@@ -18,13 +18,26 @@ SUBCOMMANDS = {
     "launch": ("tdl_cli.launch", "start robots as their generated launch descriptions declare"),
     "mission": ("tdl_cli.mission", "submit, watch and cancel missions; show the team's status"),
     "sim": ("sim.cli", "build, then run the mission in the PyBullet simulation"),
+    "format": ("tdl_cli.format", "rewrite .tdl files in the canonical layout (--check: only list them)"),
+    "new": ("tdl_cli.new", "scaffold a robot file (tdl new robot NAME) or a project (tdl new project DIR)"),
 }
+
+
+def version() -> str:
+    try:
+        from importlib.metadata import version as _version
+
+        return _version("tdl")
+    except Exception:  # noqa: BLE001 - not installed (run from a checkout)
+        return "0.1.0"
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The argument parser. Only the module of `command` is imported (so that `tdl check` does not
     pay for scipy or pybullet); without a command, every subcommand's own options are loaded."""
     parser = argparse.ArgumentParser(prog="tdl", description="Task Definition Language toolchain")
+    parser.add_argument("--version", action="version", version=f"tdl {version()}",
+                        help="print the version of tdl and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, (module, help_text) in SUBCOMMANDS.items():
@@ -45,7 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(command if command in SUBCOMMANDS else None)
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        _unknown_options(parser, command, unknown)  # exits 2, with the subcommand's usage
     if getattr(args, "_missing", None):
         print(f"tdl: {args._missing}", file=sys.stderr)
         return 2
@@ -61,6 +76,24 @@ def main(argv: list[str] | None = None) -> int:
         return _internal_error(command, e, argv, "out of memory")
     except Exception as e:  # noqa: BLE001 - a bug: one line (the traceback with -v), its own exit status
         return _internal_error(command, e, argv)
+
+
+def _unknown_options(parser: argparse.ArgumentParser, command: str | None, unknown: list[str]) -> None:
+    """A misspelt option: the subcommand's own usage, and the options it may have meant."""
+    import difflib
+
+    sub = parser
+    for action in parser._actions:  # the subparsers action holds each subcommand's parser
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+            sub = action.choices[command]
+    known = [o for a in sub._actions for o in a.option_strings]
+    hints = []
+    for arg in unknown:
+        close = difflib.get_close_matches(arg.split("=", 1)[0], known, n=2, cutoff=0.6) if arg.startswith("-") else []
+        if close:
+            hints.append(f"{arg}: did you mean {' or '.join(close)}?")
+    message = f"unrecognized arguments: {' '.join(unknown)}"
+    sub.error(message + ("\n" + "\n".join(hints) if hints else ""))
 
 
 EXIT_INTERNAL_ERROR = 3

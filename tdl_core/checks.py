@@ -266,11 +266,12 @@ def check_document(doc: Document) -> list[Diagnostic]:
         _duplicates(robot.simple_actions, f"in robot {robot.name!r}", "simple action", f, out)
         _duplicates(robot.ros_nodes, f"in robot {robot.name!r}", "ROS node", f, out)
         for action in robot.simple_actions:
-            names: set[str] = set()
+            names: dict[str, object] = {}
             for p in action.parameters:
                 if p.name in names:
-                    out.append(diag("TDL101", f"parameter {p.name!r} appears twice", f, p.range))
-                names.add(p.name)
+                    out.append(diag("TDL101", f"parameter {p.name!r} appears twice", f, p.range,
+                                    related=(Related(f, names[p.name].range, "first definition"),)))
+                names.setdefault(p.name, p)
             if action.code:
                 out.extend(check_python(action.code, f))
         for node in robot.ros_nodes:

@@ -452,6 +452,14 @@ def signature_help(ls: TdlServer, params: lsp.SignatureHelpParams):
     return in_code if in_code is not False else features.signature_help(ls.state, uri, pos)
 
 
+@server.feature(lsp.TEXT_DOCUMENT_FORMATTING)
+@guarded(list)
+def formatting(ls: TdlServer, params: lsp.DocumentFormattingParams):
+    from .formatting import format_document
+
+    return format_document(ls.state, params.text_document.uri, params.options)
+
+
 @server.feature(lsp.TEXT_DOCUMENT_CODE_ACTION, lsp.CodeActionOptions(code_action_kinds=[lsp.CodeActionKind.QuickFix]))
 @guarded(list)
 def code_action(ls: TdlServer, params: lsp.CodeActionParams):

@@ -54,6 +54,8 @@ class Context:
         """Publish `value` as text (std_msgs/String) on the topic of PublishedData entry `name`."""
     def data(self, name: str) -> Optional[str]:
         """The latest text seen on PublishedData entry `name`."""
+    def resolved(self, topic: str) -> str:
+        """The full name of `topic` in the robot's namespace (`"odom"` -> `"/<robot>/odom"`)."""
 
 tdl: Context
 """The action contract: cancellation, sleeping, the robot's pose, PublishedData."""

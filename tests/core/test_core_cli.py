@@ -57,7 +57,14 @@ def test_text_output_is_gcc_style_with_summary_and_exit_1():
     for m, d in zip(parsed, expected):  # same order, 1-based positions
         assert m["file"] == rel(Path(d.file))
         assert (int(m["line"]), int(m["column"])) == (d.range.start.line + 1, d.range.start.column + 1)
-        assert (m["severity"], m["code"], m["message"]) == (d.severity.value, d.code, d.message)
+        assert (m["severity"], m["code"]) == (d.severity.value, d.code)
+        # a duplicate names its first definition, as the LSP's related information does
+        said = {"first definition": "first defined at", "first use": "first used at"}
+        suffix = "".join(f" ({said[r.message]} {rel(Path(r.file))}:{r.range.start.line + 1})"
+                         for r in d.related if r.message in said)
+        assert m["message"] == d.message + suffix
+        if d.code == "TDL101":
+            assert "(first defined at " in m["message"]
     assert f"{rel(BROKEN)}/tasks.tdl:9:3: error: no robot implements simple action 'jumpToBal'" in r.stdout
     s = SUMMARY_RE.match(summary)
     assert s, summary
@@ -75,7 +82,10 @@ def test_json_output_has_the_documented_keys_and_1_based_positions():
     expected = core_diagnostics(BROKEN)
     assert len(rows) == len(expected)
     for row, d in zip(rows, expected):
-        assert set(row) == {"file", "line", "column", "end_line", "end_column", "severity", "code", "message"}
+        assert set(row) - {"related"} == {"file", "line", "column", "end_line", "end_column", "severity", "code",
+                                          "message"}
+        assert [(x["file"], x["line"], x["column"], x["message"]) for x in row.get("related", [])] == [
+            (rel(Path(r.file)), r.range.start.line + 1, r.range.start.column + 1, r.message) for r in d.related]
         assert row["file"] == rel(Path(d.file))
         assert (row["line"], row["column"]) == (d.range.start.line + 1, d.range.start.column + 1)
         assert (row["end_line"], row["end_column"]) == (d.range.end.line + 1, d.range.end.column + 1)

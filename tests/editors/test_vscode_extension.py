@@ -224,7 +224,12 @@ def test_problem_matcher_reads_tdl_check_output(tmp_path: Path) -> None:
     vscode_severity = {"error": "error", "warning": "warning", "information": "info", "hint": "hint"}
     got = sorted((Path(m.group(pattern["file"])).name, int(m.group(pattern["line"])), int(m.group(pattern["column"])),
                   m.group(pattern["severity"]), m.group(pattern["message"]), m.group(pattern["code"])) for m in matched)
-    want = sorted((Path(d["file"]).name, d["line"], d["column"], vscode_severity[d["severity"]], d["message"], d["code"])
+    def message(d):  # the text output names a duplicate's first definition (tdl_cli.check.as_text)
+        said = {"first definition": "first defined at", "first use": "first used at"}
+        return d["message"] + "".join(f" ({said[r['message']]} {r['file']}:{r['line']})" for r in d.get("related", [])
+                                      if r["message"] in said)
+
+    want = sorted((Path(d["file"]).name, d["line"], d["column"], vscode_severity[d["severity"]], message(d), d["code"])
                   for d in expected)
     assert got == want
 
