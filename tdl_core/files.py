@@ -23,7 +23,10 @@ def find_tdl_files(paths: list[str]) -> tuple[list[Path], list[LoadError]]:
         path = Path(p)
         if path.is_dir():
             # the project file (tdl.toml / [tool.tdl]) says which files under a folder form the workspace
-            found, _ = workspace_files(path)
+            unreadable: list[OSError] = []
+            found, _ = workspace_files(path, unreadable)
+            for e in unreadable:  # a subfolder that cannot be listed is said, not silently skipped
+                errors.append(LoadError(str(e.filename or p), f"cannot read folder: {e.strerror or e}"))
             found = [Path(p, q.relative_to(os.path.abspath(p))) for q in found]  # as the caller named them
             if not found:
                 errors.append(LoadError(p, "no .tdl files in this folder"))

@@ -76,11 +76,11 @@ class Project:
             return False
         return any(_under(rel, PurePosixPath(s)) or _under(PurePosixPath(s), rel) for s in self.sources)
 
-    def files(self, under: str | os.PathLike | None = None) -> list[Path]:
+    def files(self, under: str | os.PathLike | None = None, errors: list[OSError] | None = None) -> list[Path]:
         """The workspace's `.tdl` files (under folder `under` only, if given), sorted."""
         base = Path(os.path.abspath(under)) if under is not None else self.root
         if self._relative(base) is None:  # a folder outside the project: the defaults only
-            return _walk(base, lambda d: False)
+            return _walk(base, lambda d: False, errors)
         roots = []
         for s in self.sources:
             src = Path(os.path.normpath(self.root / s))
@@ -90,7 +90,7 @@ class Project:
                 roots.append(src)
         found: list[Path] = []
         for r in dict.fromkeys(roots):
-            found.extend(_walk(r, self.excluded))
+            found.extend(_walk(r, self.excluded, errors))
         return sorted(dict.fromkeys(f for f in found if not self.excluded(f)))
 
 
@@ -140,9 +140,10 @@ def _matches(parts: tuple[str, ...], pattern: str) -> bool:
     return any(rx.match("/".join(parts[:i])) for i in range(1, len(parts) + 1))
 
 
-def _walk(folder: Path, excluded) -> list[Path]:
+def _walk(folder: Path, excluded, errors: list[OSError] | None = None) -> list[Path]:
+    """The .tdl files under `folder`; a folder that cannot be listed is added to `errors` (if given)."""
     out = []
-    for root, dirs, files in os.walk(folder):
+    for root, dirs, files in os.walk(folder, onerror=errors.append if errors is not None else None):
         dirs[:] = sorted(d for d in dirs if not _default_excluded(d) and not excluded(os.path.join(root, d)))
         out.extend(Path(root, f) for f in sorted(files) if f.endswith(".tdl"))
     return [p for p in out if p.is_file()]
@@ -216,13 +217,13 @@ def find_project(start: str | os.PathLike) -> Project:
     return Project(here if here.is_dir() else here.parent)
 
 
-def workspace_files(folder: str | os.PathLike) -> tuple[list[Path], Project]:
+def workspace_files(folder: str | os.PathLike, errors: list[OSError] | None = None) -> tuple[list[Path], Project]:
     """The `.tdl` files under `folder` that belong to the workspace, and the project that says so.
 
     A folder that the project itself excludes (a test fixture, say) was named on purpose: it is
     searched with the default excludes only."""
     project = folder_project(folder)
-    return project.files(folder), project
+    return project.files(folder, errors), project
 
 
 def folder_project(folder: str | os.PathLike) -> Project:

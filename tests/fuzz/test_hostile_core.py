@@ -141,3 +141,24 @@ def test_the_same_file_reached_twice_is_read_once(tmp_path):
     ws, errors = load_workspace([str(d), str(tmp_path / "x" / ".." / "d" / "a.tdl"), str(d / "link.tdl")])
     assert not errors and len(ws.files) == 1
     assert not [x for x in ws.all_diagnostics() if x.code == "TDL101"]
+
+
+def test_an_unreadable_subfolder_is_a_tdl000(tmp_path, monkeypatch):
+    import os
+
+    from tdl_core.files import load_workspace
+
+    (tmp_path / "ok").mkdir()
+    (tmp_path / "ok" / "a.tdl").write_text("robot r:\n    simpleAction go():\n        pass\n")
+    (tmp_path / "locked").mkdir()
+    (tmp_path / "locked" / "b.tdl").write_text("robot s:\n    simpleAction go():\n        pass\n")
+    real = os.scandir
+
+    def scandir(path="."):  # as for a folder of mode 000 (root reads any folder: the mode alone cannot show it)
+        if os.fspath(path).endswith("locked"):
+            raise PermissionError(13, "Permission denied", os.fspath(path))
+        return real(path)
+    monkeypatch.setattr(os, "scandir", scandir)
+    ws, errors = load_workspace([str(tmp_path)])
+    assert len(ws.files) == 1
+    assert [(e.path, e.message) for e in errors] == [(str(tmp_path / "locked"), "cannot read folder: Permission denied")]
