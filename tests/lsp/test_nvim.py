@@ -31,7 +31,19 @@ def _path(uri: str) -> Path:
     return Path(unquote(urlparse(uri).path))
 
 
-def test_neovim_drives_the_server(tmp_path):
+README = HERE.parents[1] / "README.md"
+
+
+def readme_snippet() -> str:
+    """The Lua block of the README's Neovim setup, as a user copies it."""
+    text = README.read_text(encoding="utf-8")
+    blocks = re.findall(r"^[ \t]*```lua\n(.*?)^[ \t]*```", text, re.S | re.M)
+    assert len(blocks) == 1, "README.md should have one ```lua block (the Neovim setup)"
+    return "\n".join(line[2:] if line.startswith("  ") else line for line in blocks[0].split("\n"))
+
+
+@pytest.mark.parametrize("setup", ["driver", "readme"])
+def test_neovim_drives_the_server(tmp_path, setup):
     version = subprocess.run([NVIM, "--version"], capture_output=True, text=True, timeout=30).stdout.split("\n")[0]
     m = re.match(r"NVIM v(\d+)\.(\d+)", version)
     assert m and (int(m[1]), int(m[2])) >= (0, 7), f"drive.lua needs Neovim 0.7 or later, not {version}"
@@ -61,8 +73,13 @@ def test_neovim_drives_the_server(tmp_path):
         "out": str(out),
         "timeout_ms": 15000,
     }
-    (tmp_path / "config.json").write_text(json.dumps(config))
     env = dict(os.environ, TDL_NVIM_CONFIG=str(tmp_path / "config.json"))
+    if setup == "readme":  # the README's snippet itself starts the server: `tdl-lsp` from PATH
+        (tmp_path / "snippet.lua").write_text(readme_snippet(), encoding="utf-8")
+        config["snippet"] = str(tmp_path / "snippet.lua")
+        env["PATH"] = os.pathsep.join([os.path.dirname(sys.executable), env.get("PATH", "")])
+        assert shutil.which("tdl-lsp", path=env["PATH"]), "tdl-lsp is not installed next to this Python"
+    (tmp_path / "config.json").write_text(json.dumps(config))
     for var in ("XDG_CONFIG_HOME", "XDG_DATA_HOME", "XDG_STATE_HOME", "XDG_CACHE_HOME"):
         env[var] = str(tmp_path / var.lower())  # no user config, logs and shada kept out of $HOME
     proc = subprocess.run([NVIM, "--headless", "-u", "NONE", "-i", "NONE", "-n", "-c", f"luafile {HERE / 'nvim' / 'drive.lua'}"],

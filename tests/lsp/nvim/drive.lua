@@ -45,35 +45,65 @@ local function main()
   local v = vim.version()
   out.nvim = string.format("%d.%d.%d", v.major, v.minor, v.patch)
 
+  local default_publish = vim.lsp.handlers["textDocument/publishDiagnostics"]
+  local function observe(config)  -- what this driver records, added to a client's config
+    config.handlers = config.handlers or {}
+    config.handlers["textDocument/publishDiagnostics"] = function(err, result, ctx, conf)
+      table.insert(out.events, { uri = result.uri, version = result.version, count = #result.diagnostics })
+      return default_publish(err, result, ctx, conf)
+    end
+    config.on_exit = function(code, signal)
+      out.exit_code = code
+      out.exit_signal = signal
+    end
+    return config
+  end
+
+  local client_id
+  if cfg.snippet then
+    -- The README's own setup, unchanged (as a user's init.lua would run it): the driver only wraps
+    -- Neovim's start functions to observe the client the snippet starts.
+    vim.cmd("filetype on")  -- a user's Neovim detects file types (-u NONE does not)
+    for _, fname in ipairs({ "start", "start_client" }) do
+      local original = vim.lsp[fname]
+      if original then
+        vim.lsp[fname] = function(config, ...)
+          local id = original(observe(config), ...)
+          client_id = client_id or id
+          return id
+        end
+      end
+    end
+    dofile(cfg.snippet)
+  end
+
   vim.cmd("edit " .. vim.fn.fnameescape(cfg.file))
   local bufnr = vim.api.nvim_get_current_buf()
   local uri = vim.uri_from_bufnr(bufnr)
   out.uri = uri
+  out.filetype = vim.bo[bufnr].filetype
 
-  local default_publish = vim.lsp.handlers["textDocument/publishDiagnostics"]
-  local config = {
-    name = "tdl",
-    cmd = cfg.cmd,
-    root_dir = cfg.root,
-    workspace_folders = { { uri = vim.uri_from_fname(cfg.root), name = "example" } },
-    handlers = {
-      ["textDocument/publishDiagnostics"] = function(err, result, ctx, conf)
-        table.insert(out.events, { uri = result.uri, version = result.version, count = #result.diagnostics })
-        return default_publish(err, result, ctx, conf)
-      end,
-    },
-    on_exit = function(code, signal)
-      out.exit_code = code
-      out.exit_signal = signal
-    end,
-  }
-  local client_id
-  if vim.lsp.start_client then
-    client_id = vim.lsp.start_client(config)
-    if not client_id then error("vim.lsp.start_client failed") end
-    vim.lsp.buf_attach_client(bufnr, client_id)
-  else -- Neovim without start_client (0.12+): start and attach in one go
-    client_id = vim.lsp.start(config, { bufnr = bufnr })
+  if cfg.snippet then
+    local attached = vim.wait(timeout, function()
+      local get = vim.lsp.get_clients or vim.lsp.buf_get_clients
+      local clients = vim.lsp.get_clients and get({ bufnr = bufnr }) or get(bufnr)
+      return client_id ~= nil and next(clients) ~= nil
+    end, 20)
+    if not attached then error("the README snippet started no client for " .. cfg.file .. " (filetype '" .. out.filetype .. "')") end
+  else
+    local config = observe({
+      name = "tdl",
+      cmd = cfg.cmd,
+      root_dir = cfg.root,
+      workspace_folders = { { uri = vim.uri_from_fname(cfg.root), name = "example" } },
+    })
+    if vim.lsp.start_client then
+      client_id = vim.lsp.start_client(config)
+      if not client_id then error("vim.lsp.start_client failed") end
+      vim.lsp.buf_attach_client(bufnr, client_id)
+    else -- Neovim without start_client (0.12+): start and attach in one go
+      client_id = vim.lsp.start(config, { bufnr = bufnr })
+    end
   end
   step("started")
 
