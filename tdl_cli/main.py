@@ -68,7 +68,13 @@ def main(argv: list[str] | None = None) -> int:
         return int(args._run(args) or 0)
     except KeyboardInterrupt:
         return 130
-    except BrokenPipeError:
+    except BrokenPipeError:  # `tdl ... | head`: the reader has seen enough; exit quietly
+        try:  # and the interpreter's last flush into the closed pipe must not complain either
+            import os
+
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
         return 0
     except RecursionError as e:  # input nested beyond what some stage can follow: not a bug report
         return _internal_error(command, e, argv, "the input is nested too deeply")

@@ -157,6 +157,30 @@ def _reason(problem: Problem, feas: Feasibility, c: int) -> tuple[Reason, str]:
     )
 
 
+def _thesis_reason(problem: Problem, plan: Plan, c: int) -> tuple[Reason, str] | None:
+    """Why the thesis's sequential pick left composite task ``c`` unserved although it could be
+    served alone: ``None`` if its robots really went to other composite tasks, else the sub-task the
+    pick could not staff and the robot an earlier sub-task took from it."""
+    used = {r for robots in plan.values() for r in robots}
+    free = [r for r in range(problem.n_robots) if r not in used]
+    taken: dict[int, str] = {}  # robot -> the sub-task the pick gave it
+    task = problem.tasks[c]
+    for sub, k in zip(task.tasks, problem.slots(c)):
+        candidates = [r for r in free if r not in taken and math.isfinite(problem.cost[r, k])]
+        if candidates:
+            best = min(candidates, key=lambda r: (problem.cost[r, k], r))  # the thesis's pick
+            taken[best] = sub.name
+            continue
+        blockers = [r for r in taken if math.isfinite(problem.cost[r, k])]
+        if not blockers:
+            return None  # no free robot at all: they went elsewhere
+        names = ", ".join(f"{problem.robots[r].name!r} (given to sub-task {taken[r]!r})" for r in blockers)
+        return Reason.SEQUENTIAL_PICK, (
+            f"the thesis's sequential pick (no backtracking) left sub-task {sub.name!r} without a robot: "
+            f"its only free candidates, {names}, went to earlier sub-tasks; --method default serves it")
+    return None
+
+
 def _report(
     problem: Problem,
     feas: Feasibility,
@@ -174,6 +198,8 @@ def _report(
                 assignments.append(Assignment(task.id, sub.name, problem.robots[r].name, float(problem.cost[r, k])))
         else:
             reason, detail = _reason(problem, feas, c)
+            if method == "thesis" and reason is Reason.ROBOTS_ASSIGNED_ELSEWHERE:
+                reason, detail = _thesis_reason(problem, plan, c) or (reason, detail)
             unassigned.append(Unassigned(task.id, reason, detail))
     return Allocation(
         assignments=tuple(assignments),

@@ -87,7 +87,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Standalone entry point."""
     parser = argparse.ArgumentParser(prog="tdl allocate", description=__doc__.splitlines()[0])
     add_arguments(parser)
-    return run(parser.parse_args(argv))
+    try:
+        code = run(parser.parse_args(argv))
+        sys.stdout.flush()
+    except BrokenPipeError:  # `... | head`: the reader has seen enough; exit quietly
+        quiet_stdout()
+        return EXIT_OK
+    return code
+
+
+def quiet_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's last flush into a closed pipe is silent."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

@@ -62,6 +62,9 @@ class Reason(str, Enum):
     """Each sub-task has a free capable robot, but not distinct ones for all of them at once."""
     ROBOTS_ASSIGNED_ELSEWHERE = "robots_assigned_elsewhere"
     """The task could be served alone; its robots went to other composite tasks."""
+    SEQUENTIAL_PICK = "sequential_pick"
+    """(``thesis`` only) Robots for it are free, but the thesis's pick, sub-task by sub-task without
+    backtracking, gave an earlier sub-task the robot a later one needed; an exact method serves it."""
 
 
 @dataclass(frozen=True)

@@ -77,7 +77,8 @@ def test_thesis_method_falls_into_the_sequential_trap(instance_file):
     assert done.returncode == 0, done.stderr
     out = json.loads(done.stdout)
     assert (out["method"], out["served"], out["lower_bound"]) == ("thesis", 0, None)
-    assert [u["reason"] for u in out["unassigned"]] == ["robots_assigned_elsewhere", "no_capable_robot"]
+    # nothing was assigned, so "its robots went elsewhere" would be false: the pick itself is why
+    assert [u["reason"] for u in out["unassigned"]] == ["sequential_pick", "no_capable_robot"]
 
 
 def test_a_bad_instance_exits_2_with_a_precise_message(tmp_path: Path):
@@ -126,3 +127,39 @@ def test_add_arguments_and_run_mount_on_another_parser(instance_file, capsys):
     args = parser.parse_args(["allocate", str(instance_file), "--method", "optimal"])
     assert cli.run(args) == 0
     assert json.loads(capsys.readouterr().out)["method"] == "optimal"
+
+
+def test_output_into_a_closed_pipe_exits_quietly(tmp_path):
+    """`python -m runtime.allocation.cli … | head -c 1`: exit 0, nothing on stderr (the output is
+    larger than a pipe's buffer, so the writer does meet the closed pipe)."""
+    import shlex
+
+    many = Instance(robots=INSTANCE.robots, composite_tasks=tuple(
+        CompositeTask(f"w{i}", "weld", 48.0, 11.0, (SubTask("w", frozenset({"weld"})),)) for i in range(1500)))
+    path = tmp_path / "many.json"
+    path.write_text(json.dumps(instance_to_json(many)))
+    for cmd in ([sys.executable, "-m", "runtime.allocation.cli"], [sys.executable, "-m", "tdl_cli.main", "allocate"]):
+        line = " ".join(map(shlex.quote, cmd + [str(path)])) + " | head -c 1 >/dev/null; echo ${PIPESTATUS[0]}"
+        done = subprocess.run(["bash", "-c", line], cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert done.stderr == "", done.stderr
+        assert done.stdout.strip() == "0", cmd
+
+
+def test_thesis_reports_its_sequential_pick_as_the_reason():
+    """Nothing else was assigned, so 'its robots went elsewhere' would be false: the thesis's own
+    sub-task-by-sub-task pick is why (robot a, best for 'carry', was the only one for 'hold')."""
+    from runtime.allocation import allocate
+
+    robots = (Robot("a", 48.0, 11.0, frozenset({"move", "grip"})), Robot("b", 48.01, 11.0, frozenset({"move"})))
+    tasks = (CompositeTask("t1", "fetch", 48.0, 11.0, (SubTask("carry", frozenset({"move"})),
+                                                     SubTask("hold", frozenset({"grip"})))),)
+    thesis = allocate(robots, tasks, method="thesis")
+    assert thesis.served == 0
+    [u] = thesis.unassigned
+    assert u.reason.value == "sequential_pick"
+    assert "'hold'" in u.detail and "'a' (given to sub-task 'carry')" in u.detail
+    assert allocate(robots, tasks).served == 1  # the exact method serves it
+    # when the robots really went to another composite task, that is what is said
+    two = tasks + (CompositeTask("t0", "grab", 48.0, 11.0, (SubTask("g", frozenset({"grip"})),)),)
+    thesis = allocate(robots, two[::-1], method="thesis")
+    assert [u.reason.value for u in thesis.unassigned] == ["robots_assigned_elsewhere"]
