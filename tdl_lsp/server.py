@@ -12,6 +12,7 @@ import asyncio
 import functools
 import gc
 import logging
+import os
 import sys
 import threading
 import time
@@ -32,14 +33,17 @@ DEBOUNCE_S = 0.004
 # every full (generation 2) collection traverses all of them (~100 ms on 20k lines): a keystroke that
 # triggers one misses its budget. So whatever survives a publish (the new model, index, check results)
 # is frozen out of the collector (gc.freeze: cheap), and only objects made by the next edit are ever
-# traversed. Acyclic garbage is freed by reference counting as usual; to reclaim any cyclic garbage
-# that got frozen, a full collection runs when the server has been idle for IDLE_GC_S, at most every
-# FULL_GC_S.
+# traversed. Acyclic garbage is freed by reference counting as usual; whatever cyclic garbage an edit
+# made is collected right before the freeze by a collection that traverses only what is not frozen
+# yet, i.e. what the edit made (`settle`, which also drops what pygls would keep of each keystroke):
+# frozen, it would stay until the next full collection, and the server would grow while the user
+# types. What becomes cyclic garbage only after being frozen is reclaimed by a full collection when the
+# server has been idle for IDLE_GC_S, at most every FULL_GC_S.
 IDLE_GC_S = 2.0
 # jedi (Python completion in code blocks) takes about a second to load: it is loaded in a thread this
 # long after the first publish, so that neither start-up nor the first requests wait for it.
 WARM_UP_S = 0.5
-FULL_GC_S = 120.0
+FULL_GC_S = 30.0
 
 
 class TdlServer(LanguageServer):
@@ -53,6 +57,7 @@ class TdlServer(LanguageServer):
         self._idle: asyncio.TimerHandle | None = None
         self._last_full_gc = time.monotonic()
         self._warmed = False  # python_code.warm_up started
+        self.warm = False  # and finished
         self.exit_code = 0  # 1 after an `exit` that no `shutdown` preceded; 0 too when stdin just closes
 
     # ----- diagnostics
@@ -82,6 +87,7 @@ class TdlServer(LanguageServer):
             if self.pull:
                 if self._refresh_supported():
                     self.workspace_diagnostic_refresh(None)
+                self.settle()
                 return
             # The documents just edited are always published (with their version), even when their
             # diagnostics did not change: the client learns they are current for that version, and
@@ -91,11 +97,32 @@ class TdlServer(LanguageServer):
                     lsp.PublishDiagnosticsParams(uri=uri, diagnostics=diags, version=dirty.get(uri)))
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
-        gc.freeze()  # what survived this edit is long-lived: keep it out of later collections
+        self.settle()
         if not self._warmed:  # load jedi (about a second) off the request path, once, when idle
             self._warmed = True
             asyncio.get_event_loop().call_later(WARM_UP_S, lambda: threading.Thread(
-                target=python_code.warm_up, name="tdl-python-warm-up", daemon=True).start())
+                target=self._warm_up, name="tdl-python-warm-up", daemon=True).start())
+
+    def _warm_up(self) -> None:
+        try:
+            python_code.warm_up()
+        finally:
+            self.warm = True  # (tdl/memory reports it: what jedi loads is not growth)
+
+    def settle(self) -> None:
+        """After a publish: free the cyclic garbage made since the last freeze, then freeze what
+        survived (it is long-lived: the new model, index and check results). The collection skips
+        frozen objects, so it costs what the edit allocated, not what the workspace holds."""
+        # pygls 2 keeps the future of every notification whose handler is a generator (its own
+        # didOpen/didChange/didClose wrappers are) in _request_futures under a fresh id and never
+        # removes it: one Future, Condition, RLock and their lists per keystroke, for ever. A done
+        # future left there is such an orphan (a request's is removed when it completes).
+        futures = getattr(self.protocol, "_request_futures", None)
+        if isinstance(futures, dict):
+            for key in [k for k, f in futures.items() if getattr(f, "done", lambda: False)()]:
+                del futures[key]
+        gc.collect()
+        gc.freeze()
 
     def _refresh_supported(self) -> bool:
         caps = self.client_capabilities.workspace
@@ -141,6 +168,36 @@ def initialize(ls: TdlServer, params: lsp.InitializeParams) -> None:
     if not roots and params.root_uri:
         roots = [params.root_uri]
     ls.state.roots = roots
+
+
+@server.feature("tdl/memory")
+def memory(ls: TdlServer, params) -> dict:
+    """Internal (tests/lsp/test_memory.py, bench/bench_lsp.py): what the collector holds, tracked and
+    frozen, and the resident size; with `{"collect": true}`, first how much a full collection finds
+    unreachable (cyclic garbage that got frozen), then the same figures after it."""
+    collect = params.get("collect") if isinstance(params, dict) else getattr(params, "collect", False)
+    garbage = None
+    if collect:
+        gc.unfreeze()
+        garbage = gc.collect()
+        gc.freeze()
+    types = None
+    if (params.get("types") if isinstance(params, dict) else getattr(params, "types", False)):
+        gc.unfreeze()
+        counts: dict[str, int] = {}
+        for o in gc.get_objects():
+            name = type(o).__qualname__
+            counts[name] = counts.get(name, 0) + 1
+        types = sorted(counts.items(), key=lambda kv: -kv[1])[:40]
+        gc.freeze()
+    rss_kb = None
+    try:
+        with open("/proc/self/statm", encoding="ascii") as f:
+            rss_kb = int(f.read().split()[1]) * (os.sysconf("SC_PAGE_SIZE") // 1024)
+    except (OSError, ValueError, IndexError, AttributeError):
+        pass
+    return {"tracked": len(gc.get_objects()), "frozen": gc.get_freeze_count(), "garbage": garbage,
+            "rss_kb": rss_kb, "warm": ls.warm, "types": types}
 
 
 @server.feature(lsp.SHUTDOWN)
