@@ -4,7 +4,7 @@ import {
   LanguageClientOptions,
   ServerOptions,
 } from 'vscode-languageclient/node';
-import { missingServerMessage, resolveServerCommand } from './server';
+import { missingServerMessage, resolveServerCommand, resolveTdlCommand } from './server';
 import { TDL_COMMANDS, TdlTaskDefinition, isTdlCommand, taskSpec } from './tasks';
 
 const TASK_TYPE = 'tdl';
@@ -81,9 +81,17 @@ async function stopClient(): Promise<void> {
   }
 }
 
+/** The `tdl` command the tasks run (the `tdl.path` setting; see resolveTdlCommand). */
+function tdlCommand(folder: vscode.WorkspaceFolder): string {
+  const config = vscode.workspace.getConfiguration('tdl', folder.uri);
+  const opts = { workspaceFolder: folder.uri.fsPath };
+  const server = resolveServerCommand(config.get<string>('server.path', 'tdl-lsp'), opts);
+  return resolveTdlCommand(config.get<string>('path', ''), server, opts);
+}
+
 function makeTask(definition: TdlTaskDefinition, folder: vscode.WorkspaceFolder, name?: string): vscode.Task {
   const spec = taskSpec(definition, folder.uri.fsPath);
-  const execution = new vscode.ShellExecution('tdl', spec.args, { cwd: folder.uri.fsPath });
+  const execution = new vscode.ShellExecution(tdlCommand(folder), spec.args, { cwd: folder.uri.fsPath });
   const task = new vscode.Task(definition, folder, name || spec.name, 'tdl', execution, spec.problemMatchers);
   if (spec.group === 'build') {
     task.group = vscode.TaskGroup.Build;

@@ -80,3 +80,24 @@ export function missingServerMessage(configured: string): string {
     + '(`pip install -e .` in the TDL repository puts `tdl-lsp` on PATH, e.g. in its .venv/bin) '
     + 'or set "tdl.server.path" to the full path of tdl-lsp. Syntax highlighting and tasks work without it.';
 }
+
+/** The `tdl` executable the extension's tasks run: the `tdl.path` setting if given (resolved like
+ * the server's path), else the `tdl` next to the resolved language server (one install has both),
+ * else a bare `tdl` for the shell to find on PATH. */
+export function resolveTdlCommand(configured: string, resolvedServer: string | undefined,
+                                  opts: ResolveOptions = {}): string {
+  const platform = opts.platform ?? process.platform;
+  if (configured.trim() !== '') {
+    return resolveServerCommand(configured, opts) ?? expandServerPath(configured, opts);
+  }
+  if (resolvedServer !== undefined) {
+    const exts = platform === 'win32' ? ['.exe', '.cmd', '.bat', ''] : [''];
+    for (const ext of exts) {
+      const sibling = path.join(path.dirname(resolvedServer), 'tdl' + ext);
+      if (isExecutableFile(sibling, platform)) {
+        return sibling;
+      }
+    }
+  }
+  return 'tdl';
+}

@@ -22,6 +22,7 @@ test('language, grammar and configuration contributions', () => {
   assert.deepEqual(Object.values(grammar.embeddedLanguages).sort(), ['python', 'yaml']);
   const props = pkg.contributes.configuration.properties;
   assert.equal(props['tdl.server.path'].default, 'tdl-lsp');
+  assert.equal(props['tdl.path'].default, '');  // the tasks' tdl: next to the server, else PATH
   assert.equal(props['tdl.server.args'].type, 'array');
   assert.deepEqual(props['tdl.trace.server'].enum, ['off', 'messages', 'verbose']);
   assert.ok(pkg.activationEvents.includes('onLanguage:tdl'));

@@ -3,7 +3,7 @@ import * as assert from 'node:assert/strict';
 import * as fs from 'fs';
 import * as os from 'os';
 import * as path from 'path';
-import { expandServerPath, missingServerMessage, resolveServerCommand } from '../server';
+import { expandServerPath, missingServerMessage, resolveServerCommand, resolveTdlCommand } from '../server';
 
 function tempDir(): string {
   return fs.mkdtempSync(path.join(os.tmpdir(), 'tdl-vscode-'));
@@ -60,4 +60,17 @@ test('the missing-server message says what to do', () => {
   assert.match(msg, /"tdl-lsp" was not found/);
   assert.match(msg, /tdl\.server\.path/);
   assert.match(msg, /pip install/);
+});
+
+test('the tasks run the tdl next to the server, a configured one, or tdl from PATH', { skip: process.platform === 'win32' }, () => {
+  const dir = tempDir();
+  const server = touch(path.join(dir, 'venv', 'bin', 'tdl-lsp'), 0o755);
+  const tdl = touch(path.join(dir, 'venv', 'bin', 'tdl'), 0o755);
+  assert.equal(resolveTdlCommand('', server), tdl);
+  assert.equal(resolveTdlCommand('', undefined), 'tdl');
+  const lone = touch(path.join(dir, 'other', 'tdl-lsp'), 0o755);
+  assert.equal(resolveTdlCommand('', lone), 'tdl');  // no tdl beside it: PATH decides
+  const mine = touch(path.join(dir, 'mine', 'tdl'), 0o755);
+  assert.equal(resolveTdlCommand('${workspaceFolder}/mine/tdl', server, { workspaceFolder: dir }), mine);
+  assert.equal(resolveTdlCommand('tdl', server, { env: { PATH: path.join(dir, 'mine') } }), mine);
 });
