@@ -28,7 +28,7 @@ $(VENV)/.installed: pyproject.toml
 venv: $(VENV)/.installed
 
 demo: venv
-	$(VENV)/bin/tdl check examples/
+	bash tools/demo.sh
 
 test: venv
 	bash tools/test.sh

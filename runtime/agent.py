@@ -18,6 +18,9 @@ from . import protocol as P
 from .auctioneer import Auctioneer
 
 
+MAX_REQUESTS = 200
+
+
 @dataclass(frozen=True)
 class Publish:
     topic: str
@@ -110,6 +113,7 @@ class Agent:
         self.job: Job | None = None
         self.finished: list[dict] = []  # last sub-tasks this robot finished (for a new leader)
         self.ignored: set = set()  # forged awards already logged once
+        self.requests: list[dict] = []  # the latest submits and cancels (adopted once, by mission id)
         self.bids: dict[tuple[int, int], tuple] = {}  # (term, auction) -> (keys bid on, ledger epoch then)
         self.ledger: dict | None = None  # latest mission state seen (highest term, seq)
         self.leader: Auctioneer | None = None
@@ -146,6 +150,9 @@ class Agent:
             self._on_call(msg, now, out)
         elif s == "tdl.award":
             self._on_award(msg, now, out)
+        if s in ("tdl.submit", "tdl.cancel"):  # kept: a leader elected later must see them too
+            self.requests.append(msg)
+            del self.requests[:-MAX_REQUESTS]
         if self.leader is not None and s in ("tdl.submit", "tdl.cancel", "tdl.bid", "tdl.ack",
                                              "tdl.progress", "tdl.robot"):
             self.leader.handle(msg, now, self._live(now))
@@ -220,7 +227,7 @@ class Agent:
     def _step_down(self, now: float, out: list) -> None:
         """Hand over: publish this term's ledger once more, for the new leader to merge."""
         self.leader.dirty = True
-        out += self._leader_effects(now)
+        out += self._leader_effects(now, force=True)
         self.leader = None
 
     def current_leader(self, now: float) -> tuple[str, int] | None:
@@ -250,6 +257,9 @@ class Agent:
         self.term += 1
         self.leader = Auctioneer(self.name, self.term, self.timings, self.method, self.ledger, now)
         out.append(Log("info", f"robot {self.name} is the auctioneer (term {self.term})"))
+        live = self._live(now)
+        for msg in self.requests:  # submits and cancels sent while there was no auctioneer
+            self.leader.handle(msg, now, live)
         out.append(self._heartbeat(now))
 
     # ---------------------------------------------------------------- bidding
@@ -453,11 +463,11 @@ class Agent:
         body["incarnation"] = self.incarnation
         return Publish(P.ROBOTS, _json(body))
 
-    def _leader_effects(self, now: float) -> list:
+    def _leader_effects(self, now: float, force: bool = False) -> list:
         out = []
         if self.leader is None:
             return out
-        for topic, text in self.leader.drain():
+        for topic, text in self.leader.drain(now, force):
             self.stats["sent"] += 1
             out.append(Publish(topic, text))
         for level, text in self.leader.drain_logs():

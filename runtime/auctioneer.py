@@ -52,6 +52,7 @@ class Auctioneer:
         self.outbox: list[tuple[str, str]] = []
         self.logs: list[tuple[str, str]] = []
         self.dirty = True
+        self.state_at = -math.inf
         self.started = now
         self.merged_at = -math.inf  # robots of a merged ledger get `lost` seconds to be heard
         self.stats = {"auctions": 0, "awards": 0, "reallocations": 0}
@@ -61,11 +62,16 @@ class Auctioneer:
                 t["award_deadline"] = now + self.t.ack + self.t.lost
 
     # ---------------------------------------------------------------- outputs
-    def drain(self) -> list[tuple[str, str]]:
-        if self.dirty:
+    STATE_INTERVAL = 0.03
+    """The ledger is published at most this often (bursts of acks and progress coalesce into one
+    state message); a change waits at most this long plus one tick."""
+
+    def drain(self, now: float, force: bool = False) -> list[tuple[str, str]]:
+        if self.dirty and (force or now - self.state_at >= self.STATE_INTERVAL):
             self.ledger["seq"] += 1
             self.outbox.append((P.STATE, P.encode("tdl.state", **self.ledger)))
             self.dirty = False
+            self.state_at = now
         out, self.outbox = self.outbox, []
         return out
 

@@ -48,6 +48,13 @@ class Dropper:
             self.logger.warning(f"dropped a message on {topic} from {key[0]}: {key[1]}")
 
 
+def _preload_allocation() -> None:
+    try:
+        from . import allocation  # noqa: F401
+    except Exception:  # reported when an auction needs it
+        pass
+
+
 class TaskAllocationNode:
     def __init__(self, module, node) -> None:
         from std_msgs.msg import String
@@ -83,6 +90,9 @@ class TaskAllocationNode:
         self.action_deadline = None
         self._timed_out_token = None
         self.timer = node.create_timer(0.05, self.on_tick)
+        # the auctioneer's allocation (numpy, scipy: ~0.8 s to import) is loaded now, off the
+        # executor, so that neither the first auction nor a failover waits for it
+        threading.Thread(target=_preload_allocation, name="tdl-preload", daemon=True).start()
 
     def now(self) -> float:
         return self.node.get_clock().now().nanoseconds * 1e-9

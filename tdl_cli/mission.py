@@ -298,7 +298,11 @@ def submit(args) -> int:
     try:
         client.send(msg)
         accept_by = time.monotonic() + (args.timeout if args.timeout and not args.wait else 15.0)
+        resend = time.monotonic() + 2.0
         while _mission(client.ledger, mid) is None:
+            if time.monotonic() > resend:  # the auctioneer adopts a mission once, by its id
+                client.send(msg)
+                resend = time.monotonic() + 2.0
             if time.monotonic() > accept_by:
                 print(f"tdl mission: no auctioneer accepted mission {mid} (is a robot running? "
                       f"ROS_DOMAIN_ID={__import__('os').environ.get('ROS_DOMAIN_ID', '0')})", file=sys.stderr)

@@ -42,11 +42,12 @@ class Team:
         self.killed: set[str] = set()
 
     # ------------------------------------------------------------ robots
-    def launch(self, *robots: str, params: tuple[str, ...] = ()) -> None:
+    def launch(self, *robots: str, params: tuple[str, ...] = (), host: list[str] | None = None) -> None:
+        """Start each robot with its own `tdl launch`; `host` prefixes the command (e.g. `ip netns exec A`)."""
         for robot in robots:
             out = self.folder / f"launch-{robot}-{len(self.launches)}.log"
             self.outputs[robot] = out
-            args = [*TDL, "launch", str(self.build), robot, "--no-build"]
+            args = [*(host or []), *TDL, "launch", str(self.build), robot, "--no-build"]
             for p in params:
                 args += ["-p", p]
             self.launches[robot] = subprocess.Popen(args, env=self.env, cwd=str(self.folder),
@@ -103,8 +104,8 @@ class Team:
         return codes
 
     # ------------------------------------------------------------ missions
-    def tdl(self, *args: str, timeout: float = 90.0) -> subprocess.CompletedProcess:
-        return subprocess.run([*TDL, *args], env=self.env, cwd=str(self.folder), capture_output=True, text=True,
+    def tdl(self, *args: str, timeout: float = 90.0, host: list[str] | None = None) -> subprocess.CompletedProcess:
+        return subprocess.run([*(host or []), *TDL, *args], env=self.env, cwd=str(self.folder), capture_output=True, text=True,
                               timeout=timeout)
 
     def status(self) -> dict:
@@ -112,11 +113,12 @@ class Team:
         assert r.returncode == 0, r.stderr
         return json.loads(r.stdout)
 
-    def submit(self, mission: dict, *flags: str, mission_id: str = "m1", timeout: float = 60.0):
+    def submit(self, mission: dict, *flags: str, mission_id: str = "m1", timeout: float = 60.0,
+               host: list[str] | None = None):
         path = self.folder / f"{mission_id}.json"
         path.write_text(json.dumps(mission))
         return self.tdl("mission", "submit", str(path), "--build", str(self.build), "--id", mission_id,
-                        *flags, timeout=timeout + 30)
+                        *flags, timeout=timeout + 30, host=host)
 
     def start_submit(self, mission: dict, mission_id: str, timeout: float = 60.0) -> subprocess.Popen:
         path = self.folder / f"{mission_id}.json"
@@ -143,3 +145,46 @@ class Team:
                     return n
             time.sleep(0.05)
         raise AssertionError(f"no {text!r} in {self.notes()}")
+
+
+class Hosts:
+    """Two network hosts on this machine: network namespaces joined by a veth pair (the thesis's
+    "testing on distributed machines"). Raises OSError saying why where that is not permitted."""
+
+    def __init__(self, tag: str) -> None:
+        self.names = [f"tdl{tag}a", f"tdl{tag}b"]
+        self.addresses = ["10.213.7.1", "10.213.7.2"]
+        self.made: list[str] = []
+        try:
+            self._make()
+        except (OSError, subprocess.CalledProcessError) as e:
+            self.close()
+            why = getattr(e, "stderr", None) or str(e)
+            raise OSError(f"cannot make network namespaces here: {str(why).strip()}") from None
+
+    def _ip(self, *args: str, ns: str | None = None) -> None:
+        cmd = (["ip", "netns", "exec", ns] if ns else []) + ["ip", *args]
+        subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=10)
+
+    def _make(self) -> None:
+        a, b = self.names
+        for ns in self.names:
+            self._ip("netns", "add", ns)
+            self.made.append(ns)
+        self._ip("link", "add", f"{a}v", "type", "veth", "peer", "name", f"{b}v")
+        self._ip("link", "set", f"{a}v", "netns", a)
+        self._ip("link", "set", f"{b}v", "netns", b)
+        for ns, addr in zip(self.names, self.addresses):
+            dev = f"{ns}v"
+            self._ip("addr", "add", f"{addr}/24", "dev", dev, ns=ns)
+            self._ip("link", "set", dev, "up", "multicast", "on", ns=ns)
+            self._ip("link", "set", "lo", "up", ns=ns)
+            self._ip("route", "add", "224.0.0.0/4", "dev", dev, ns=ns)  # DDS discovery is multicast
+
+    def prefix(self, i: int) -> list[str]:
+        return ["ip", "netns", "exec", self.names[i]]
+
+    def close(self) -> None:
+        for ns in self.made:
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
+        self.made = []

@@ -319,3 +319,14 @@ def test_thesis_method_allocates_too():
     bus.run(30, stop=finished("m"))
     assert bus.mission("m")["status"] == "completed"
     assert {t["robot"] for t in composite(bus, "m", "c")["tasks"]} == {"r0", "r1"}
+
+
+def test_a_mission_submitted_before_any_auctioneer_exists_is_served():
+    bus = Bus()
+    for i in range(2):
+        bus.add(f"r{i}", MOVE, (60.0 + 0.001 * i, 5.0))
+    bus.submit(submit_text("m", {"Solo": SOLO}, [{"id": "c", "name": "Solo", "lat": 60.0, "lng": 5.0}]))
+    bus.run(0.2)
+    assert bus.leaders() == []  # still listening before the election
+    bus.run(30, stop=finished("m"))
+    assert bus.mission("m")["status"] == "completed"

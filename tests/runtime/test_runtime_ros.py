@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 from desk import write_project
-from ros_team import TDL, Team, clean_shm, rclpy_problem, shm_files
+from ros_team import TDL, Hosts, Team, clean_shm, rclpy_problem, shm_files
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -178,3 +178,23 @@ def test_malformed_and_forged_messages_change_nothing(team):
         log = team.output(robot)
         assert log.count("dropped a message on /tdl/reports from forger: message: not JSON") <= 1
         assert "dropped a message" in log
+
+
+def test_robots_on_two_network_hosts_run_one_mission(team):
+    """alpha and bravo on separate hosts (network namespaces and a veth pair), DDS over UDP only."""
+    try:
+        hosts = Hosts(str(os.getpid() % 10000))
+    except OSError as e:
+        pytest.skip(f"robots on separate network hosts need `ip netns` (root): {e}")
+    try:
+        team.env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
+        team.launch("alpha", host=hosts.prefix(0))
+        team.launch("bravo", host=hosts.prefix(1))
+        mission = {"composite_tasks": [{"id": "relay", "name": "Relay", **at("bravo")}]}
+        r = team.submit(mission, "--wait", "--format", "json", "--timeout", "40", host=hosts.prefix(0))
+        assert r.returncode == 0, r.stdout + r.stderr + team.output("alpha")[-2000:] + team.output("bravo")[-2000:]
+        relay = json.loads(r.stdout)["composites"][0]
+        assert {t["robot"] for t in relay["tasks"]} == {"alpha", "bravo"}  # the work crossed the link
+    finally:
+        team.stop()
+        hosts.close()
