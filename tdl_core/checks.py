@@ -14,7 +14,7 @@ import yaml
 
 from .diagnostics import Diagnostic, Related, Severity, diag
 from .model import CodeBlock, CompositeTask, Document
-from .text import Position, Range
+from .text import TAB_WIDTH, Position, Range
 
 if TYPE_CHECKING:
     from .workspace import Workspace
@@ -298,6 +298,51 @@ def check_document(doc: Document) -> list[Diagnostic]:
                                 f, topic.topic_range))
     for ct in doc.composite_tasks:
         _duplicates(ct.tasks, f"in composite task {ct.name!r}", "task", f, out)
+    return out
+
+
+def _indent_kind(line: str) -> str:
+    lead = line[: len(line) - len(line.lstrip(" \t"))]
+    return "" if not lead else "tab" if set(lead) == {"\t"} else "space" if set(lead) == {" "} else "mixed"
+
+
+def explain_indentation(doc: Document, diagnostics: list[Diagnostic]) -> list[Diagnostic]:
+    """`diagnostics`, where an error sits on a line indented with tabs while the line above it uses
+    spaces (or the reverse), said in so many words: its TDL002 gets the explanation, and a line with
+    another error (the parse or Python went wrong there) gets a TDL002 of its own. A tab counts as
+    TAB_WIDTH columns, which is rarely what the author saw."""
+    errors = {d.range.start.line for d in diagnostics if d.is_error and "tab" not in d.message}
+    if not errors:
+        return diagnostics
+    lines = doc.text.split("\n")
+    why: dict[int, str] = {}
+    for n in sorted(errors):
+        if not 0 < n < len(lines):
+            continue
+        kind = _indent_kind(lines[n])
+        if kind not in ("tab", "space"):
+            continue
+        above = next((ln for ln in reversed(lines[:n]) if ln.strip() and not ln.lstrip().startswith("#")), None)
+        other = _indent_kind(above) if above is not None else ""
+        if other in ("tab", "space") and other != kind:
+            tabs, spaces = ("tabs", "spaces") if kind == "tab" else ("spaces", "tabs")
+            why[n] = (f"this line is indented with {tabs} but the line above it with {spaces}: indent a file "
+                      f"with one or the other (a tab counts as {TAB_WIDTH} columns)")
+    if not why:
+        return diagnostics
+    out = []
+    explained = set()
+    for d in diagnostics:
+        n = d.range.start.line
+        if n in why and d.code == "TDL002" and n not in explained:
+            d = Diagnostic(d.code, d.severity, f"{d.message}; {why[n]}", d.file, d.range, d.related, d.data)
+            explained.add(n)
+        out.append(d)
+    for n, message in why.items():
+        if n not in explained:
+            body = lines[n].rstrip("\r")
+            lead = len(body) - len(body.lstrip(" \t"))
+            out.append(diag("TDL002", message, doc.file, Range(Position(n, lead), Position(n, len(body.rstrip())))))
     return out
 
 

@@ -178,7 +178,7 @@ class Workspace:
             return old
         doc = self._parser.parse(file, text)
         self._docs[file] = doc
-        self._doc_diags[file] = list(doc.diagnostics) + checks.check_document(doc)
+        self._doc_diags[file] = checks.explain_indentation(doc, list(doc.diagnostics) + checks.check_document(doc))
         self._changed()
         return doc
 
