@@ -20,8 +20,9 @@ diagnostics, UTF-16, as VS Code without pull or Neovim 0.7..0.9 would). Measured
   hover
   server memory                VmRSS and VmHWM of the server process, from /proc
 
-Targets: keystroke → diagnostics p95 ≤ 30 ms, completion p95 ≤ 16 ms, initialize → first
-diagnostics ≤ 1.5 s. `--profile` runs the same keystroke and completion workload in-process through
+Targets (issue 12): keystroke → diagnostics p95 ≤ 20 ms and no keystroke over 100 ms, completion
+p95 ≤ 16 ms, initialize → first diagnostics ≤ 1.0 s; with --memory-edits 5000, the server's RSS after
+them within 10% of its RSS after the first 100. `--profile` runs the same keystroke and completion workload in-process through
 tdl_lsp.state / tdl_lsp.features under cProfile and prints where the time goes.
 """
 
@@ -48,7 +49,9 @@ sys.path.insert(0, str(HERE))
 from lsprotocol import types as lsp  # noqa: E402
 from pygls.lsp.client import LanguageClient  # noqa: E402
 
-TARGETS = {"keystroke_p95_ms": 30.0, "completion_p95_ms": 16.0, "initialize_first_diag_s": 1.5}
+TARGETS = {"keystroke_p95_ms": 20.0, "keystroke_max_ms": 100.0, "completion_p95_ms": 16.0,
+           "initialize_first_diag_s": 1.0,  # issue 12
+           "code_completion_p95_ms": 60.0}  # inside code blocks: jedi (tdl_lsp/python_code.py), issue 11
 TIMEOUT = 60.0
 
 
@@ -277,7 +280,69 @@ async def run(args) -> dict:
     await timed("hover", lambda i: client.text_document_hover_async(
         lsp.HoverParams(text_document=doc_id, position=positions[i])))
 
+    # ----- inside a code block (jedi on the virtual module; tdl_lsp/python_code.py): a new line
+    # `tdl.` in the robot's first simple action; completion there, hover on `tdl`, signature help in
+    # `tdl.sleep(`; and keystrokes typing a Python name there (each one re-lints that action: TDL204)
+    first_code = robot.text.index("\n", robot.text.index("\n", robot.text.index("simpleAction")) + 1)
+    code_line = robot.text[robot.text.rfind("\n", 0, first_code) + 1:first_code]
+    code_indent = code_line[: len(code_line) - len(code_line.lstrip())]
+    robot.edit(first_code, first_code, "\n" + code_indent + "tdl.")
+    dot = first_code + 1 + len(code_indent) + 4
+    await asyncio.wait_for(wait_for(robot.uri, robot.version), TIMEOUT)
+    robot_id = lsp.TextDocumentIdentifier(uri=robot.uri)
+    code_cursor = robot.position(dot)
+    await timed("completion in a code block (tdl.)", lambda i: client.text_document_completion_async(
+        lsp.CompletionParams(text_document=robot_id, position=code_cursor, context=lsp.CompletionContext(
+            trigger_kind=lsp.CompletionTriggerKind.TriggerCharacter, trigger_character="."))))
+    hover_at = robot.position(dot - 2)
+    await timed("hover in a code block (tdl)", lambda i: client.text_document_hover_async(
+        lsp.HoverParams(text_document=robot_id, position=hover_at)))
+    robot.edit(dot, dot, "sleep(")
+    await asyncio.wait_for(wait_for(robot.uri, robot.version), TIMEOUT)
+    sig_at = robot.position(dot + 6)
+    await timed("signature help in a code block (tdl.sleep()", lambda i: client.text_document_signature_help_async(
+        lsp.SignatureHelpParams(text_document=robot_id, position=sig_at)))
+    robot.edit(dot + 6, dot + 6, ")")
+    await asyncio.wait_for(wait_for(robot.uri, robot.version), TIMEOUT)
+    name_at = robot.text.index("\n", dot)
+    robot.edit(name_at, name_at, "\n" + code_indent + "x = ")
+    await asyncio.wait_for(wait_for(robot.uri, robot.version), TIMEOUT)
+    at = name_at + 1 + len(code_indent) + 4
+    await keystrokes(robot, [(at + k, at + k, "abcdefghijklmnopqrstuvwxyz"[k % 26]) for k in range(args.n)],
+                     "robot file, typing a Python name in an action (TDL204 each time)")
+
     results["memory"] = memory(pid)
+
+    # ----- memory while typing: mixed edits (typing in Python, renaming an action back and forth,
+    # typing in the task file), each undone by the next; RSS after the first 100 and after all of them
+    if args.memory_edits:
+        def mixed():
+            at = robot.text.index("\n", robot.text.index("\n", robot.text.index("simpleAction")) + 1)
+            head = robot.text.index("simpleAction")
+            name_end = robot.text.index("(", head)
+            i = tasks.text.find('args=("')
+            t_at = i + len('args=("') if i != -1 else tasks.text.index("):")
+            while True:
+                yield robot, at, at, "#"
+                yield robot, at, at + 1, ""
+                yield robot, name_end, name_end, "Z"
+                yield robot, name_end, name_end + 1, ""
+                yield tasks, t_at, t_at, "x"
+                yield tasks, t_at, t_at + 1, ""
+        stream = mixed()
+        lat, rss = [], {}
+        for k in range(1, args.memory_edits + 1):
+            doc, start, end, new = next(stream)
+            fut = wait_for(doc.uri, doc.version + 1)
+            t0 = time.perf_counter()
+            doc.edit(start, end, new)
+            lat.append(await asyncio.wait_for(fut, TIMEOUT) - t0)
+            if k in (100, args.memory_edits) or k % 1000 == 0:
+                rss[k] = memory(pid).get("VmRSS_MB")
+            await asyncio.sleep(args.gap)
+        results["keystroke"][f"mixed edits ({args.memory_edits}, memory run)"] = summary(lat)
+        results["memory_while_typing"] = {"VmRSS_MB_after_edits": rss,
+                                          "growth_after_100": round(rss[args.memory_edits] / rss[100] - 1, 4)}
     await client.shutdown_async(None)
     client.exit(None)
     try:
@@ -421,6 +486,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--server-cmd", help="start the server with this command instead (e.g. to profile it: "
                                          "'python -m cProfile -o server.prof -m tdl_lsp.server')")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
+    ap.add_argument("--memory-edits", type=int, default=0,
+                    help="then this many mixed edits, with the server's RSS after the first 100 and the last")
     ap.add_argument("--profile", action="store_true", help="profile the workload in-process instead")
     args = ap.parse_args(argv)
     if args.profile:
@@ -429,7 +496,9 @@ def main(argv: list[str] | None = None) -> int:
     results = asyncio.run(run(args))
     checks = {
         "keystroke_p95_ms": max(v["p95_ms"] for k, v in results["keystroke"].items() if "bursts" not in k),
+        "keystroke_max_ms": max(v["max_ms"] for k, v in results["keystroke"].items() if "bursts" not in k),
         "completion_p95_ms": results["requests"]["completion"]["p95_ms"],
+        "code_completion_p95_ms": results["requests"]["completion in a code block (tdl.)"]["p95_ms"],
         "initialize_first_diag_s": results["startup"]["initialize_to_first_diagnostics_s"],
     }
     results["targets"] = {k: {"value": v, "target": TARGETS[k], "met": v <= TARGETS[k]} for k, v in checks.items()}
@@ -448,6 +517,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {label:12s} p50 {s['p50_ms']:7.2f} ms  p95 {s['p95_ms']:7.2f} ms  max {s['max_ms']:7.2f} ms  "
               f"({s['result']})")
     print("  server memory: " + ", ".join(f"{k} {v}" for k, v in results["memory"].items()))
+    if "memory_while_typing" in results:
+        m = results["memory_while_typing"]
+        print("  RSS while typing (MB after n edits): " + ", ".join(f"{k}: {v}" for k, v in m["VmRSS_MB_after_edits"].items())
+              + f"; growth after the first 100: {m['growth_after_100'] * 100:+.1f}% (target within 10%)")
     for k, t in results["targets"].items():
         print(f"  target {k:28s} {t['value']:8.2f} ≤ {t['target']:6.2f}  {'met' if t['met'] else 'MISSED'}")
     return 0

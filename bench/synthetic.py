@@ -245,6 +245,65 @@ def make_workspace(dest_dir, robots: int = 50, actions: int = 40, composites: in
     return paths
 
 
+def make_small_workspace(dest_dir, files: int = 1000, seed: int = 0) -> list[Path]:
+    """Many small files, as a team that keeps one robot or one mission per file would write them:
+    about 69% robot files (PublishedData and four simple actions, ~36 lines) and 31% task files
+    (four composite tasks, ~38 lines), 37k lines for 1000 files. Valid like `make_workspace` (no
+    errors or warnings; TDL301 hints at most). Returns the paths written, robot files first."""
+    rng = random.Random(seed)
+    dest = Path(dest_dir)
+    dest.mkdir(parents=True, exist_ok=True)
+    catalogue = _catalogue(120, rng)
+    n_tasks = max(1, round(files * 0.31))
+    n_robots = max(2, files - n_tasks)
+    robot_actions, paths = [], []
+    for i in range(n_robots):
+        name = f"bot_{i:04d}"
+        tab = "\t" if i % 2 == 0 else "    "
+        mine = rng.sample(catalogue, 4)
+        robot_actions.append(mine)
+        out = [f"robot {name}:", f"{tab}PublishedData:"]
+        for topic in rng.sample(TOPICS, 2):
+            out.append(f"{tab}{tab}{topic}: \"{name}/{topic}\"")
+        out.append("")
+        for action, params in mine:
+            out.append(f"{tab}simpleAction {action}({', '.join(params)}):")
+            for line in _body(action, params, rng):
+                depth = (len(line) - len(line.lstrip(" "))) // 4
+                out.append(tab * (2 + depth) + line.lstrip(" "))
+            out.append("")
+        path = dest / f"{name}.tdl"
+        path.write_text("\n".join(out), encoding="utf-8")
+        paths.append(path)
+    values = ["\"A\"", "\"B\"", "\"shelf_3\"", "\"90\"", "\"1.5\"", "\"north\""]
+    for m in range(n_tasks):
+        out = [f"# missions {m}", ""]
+        for c in range(4):
+            out.append(f"compositeTask m{m:04d}_{c}(lat, lng):")
+            team = rng.sample(range(len(robot_actions)), rng.choice([1, 2, 2, 3]))
+            ids: list[str] = []
+            for t, robot in enumerate(team):
+                out.append(f"    task step_{t}():")
+                for k, (action, params) in enumerate(rng.sample(robot_actions[robot], rng.randint(2, 3))):
+                    opts = []
+                    if params == ("lat", "lng"):
+                        opts.append("lat, lng")
+                    elif params:
+                        opts.append("args=(" + ", ".join(rng.choice(values) for _ in params) + ")")
+                    if k > 0 and ids and rng.random() < 0.3:
+                        opts.append(f"after(\"{rng.choice(ids)}\")")
+                    if rng.random() < 0.3:
+                        ident = f"m{m}_{c}_{t}_{k}"
+                        opts.append(f"id=\"{ident}\"")
+                        ids.append(ident)
+                    out.append(f"        {action}({', '.join(opts)}):")
+            out.append("")
+        path = dest / f"missions_{m:04d}.tdl"
+        path.write_text("\n".join(out), encoding="utf-8")
+        paths.append(path)
+    return paths
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="write a synthetic TDL workspace")
     ap.add_argument("dest")
