@@ -30,6 +30,72 @@ def _width(ws: str) -> int:
     return w
 
 
+LONG_LINE = 2000
+"""Lines longer than this are shortened before tokenizing (see `_tokenizable`)."""
+
+
+def _tokenizable(source: str, lines: list[str]) -> str:
+    """`source` with each line longer than `LONG_LINE` replaced by a short line of the same structure
+    for `_reindent`: its leading whitespace, `x`, then the brackets it leaves unmatched (closers of
+    earlier lines, openers of later ones), and a final backslash; a comment-only line keeps just '#'.
+    CPython 3.12.0-3.12.3's tokenizer copies the whole line into every token (gh-119118, fixed in
+    3.12.4): a 250 KB line took 89 s and gigabytes. The short line keeps every row, INDENT, NL/NEWLINE
+    and multi-line string where they were. String literals are found with `ast` (3.12 f-strings may
+    nest quotes), so brackets and '#' inside them do not count; a line holding part of a multi-line
+    string is kept whole."""
+    if all(len(ln) <= LONG_LINE for ln in lines):
+        return source
+    try:
+        tree = ast.parse(source)
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        return source
+    spans: dict[int, list[tuple[int, int]]] = {}  # 0-based line -> byte spans of one-line literals
+    multi: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.JoinedStr) or (isinstance(node, ast.Constant) and isinstance(node.value, (str, bytes))):
+            first, last = node.lineno - 1, (node.end_lineno or node.lineno) - 1
+            if first == last:
+                spans.setdefault(first, []).append((node.col_offset, node.end_col_offset or node.col_offset))
+            else:
+                multi.update(range(first, last + 1))
+    pairs = {b")": b"(", b"]": b"[", b"}": b"{"}
+    out = list(lines)
+    for i, line in enumerate(lines):
+        if len(line) <= LONG_LINE or i in multi:
+            continue
+        raw = line.encode("utf-8")
+        lead = len(raw) - len(raw.lstrip(b" \t\f"))
+        if raw[lead:lead + 1] == b"#":
+            out[i] = raw[:lead].decode() + "#"
+            continue
+        literal = sorted(spans.get(i, ()))
+        closers: list[bytes] = []
+        openers: list[bytes] = []
+        pos, k, tail = lead, 0, ""
+        while pos < len(raw):
+            while k < len(literal) and literal[k][1] <= pos:
+                k += 1
+            if k < len(literal) and literal[k][0] <= pos:
+                pos = max(literal[k][1], pos + 1)
+                continue
+            ch = raw[pos:pos + 1]
+            if ch == b"#":
+                break
+            if ch in b"([{":
+                openers.append(ch)
+            elif ch in pairs:
+                if openers and openers[-1] == pairs[ch]:
+                    openers.pop()
+                else:
+                    closers.append(ch)
+            elif ch == b"\\" and not raw[pos + 1:].strip(b" \t\f\r"):
+                tail = " \\"
+                break
+            pos += 1
+        out[i] = raw[:lead].decode() + "x" + b"".join(closers + openers).decode() + tail
+    return "\n".join(out)
+
+
 def reindent(source: str, base: str = INDENT) -> list[str]:
     return list(_reindent(source, base))
 
@@ -48,7 +114,7 @@ def _reindent(source: str, base: str) -> tuple[str, ...]:
     """
     lines = source.split("\n")
     try:
-        tokens = list(tokenize.generate_tokens(io.StringIO(source + "\n").readline))
+        tokens = list(tokenize.generate_tokens(io.StringIO(_tokenizable(source, lines) + "\n").readline))
     except (tokenize.TokenError, IndentationError, SyntaxError):
         return tuple(base + ln if ln.strip() else "" for ln in lines)
 

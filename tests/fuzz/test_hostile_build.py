@@ -59,3 +59,24 @@ def test_out_that_is_a_file_is_refused(tmp_path):
     with pytest.raises(WriteError, match="not a folder"):
         write_tree(tmp_path / "out", FILES, [], False)
     assert (tmp_path / "out").read_text() == "mine"
+
+
+LONG = ", ".join(["'(a#b'", "{1: (2, ']')}", "f'{y[\"k\"]}'", "x.y", "r'\\\\'"] * 150)
+LONG_BLOCKS = [
+    f"x = [{LONG}]\nreturn x",
+    f"def f(a):\n\tv = [{LONG},\n\t\t\t1]\n\tif v:  # c\n\t\treturn (v,\n  {LONG})\n\treturn None",
+    f"if True:\n    y = 1 + \\\n        2  # {'c' * 3000}\n    # {'d' * 3000}\n    s = '''\n{'e' * 3000}\n  '''\nz = ({LONG}\n  )",
+    "class A:\n\tdef m(self):\n\t\treturn {\n\t\t\t" + ", ".join(f"'k{i}': [{i}, '}}']" for i in range(400)) + "}",
+]
+
+
+@pytest.mark.parametrize("source", LONG_BLOCKS)
+def test_reindent_of_long_lines_is_what_the_full_tokenizer_gives(source, monkeypatch):
+    from generator import pycode
+
+    compile(source if "return" not in source.split("\n")[-1] else "def _():\n" + "\n".join(
+        " " + ln for ln in source.split("\n")), "x", "exec")
+    fast = pycode._reindent.__wrapped__(source, pycode.INDENT)
+    assert any(len(ln) > pycode.LONG_LINE for ln in source.split("\n"))
+    monkeypatch.setattr(pycode, "LONG_LINE", 10**9)
+    assert fast == pycode._reindent.__wrapped__(source, pycode.INDENT)
