@@ -265,13 +265,15 @@ _CODE_HEADER_RE = re.compile(
     r"|rosNode[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]*\([ \t]*\)[ \t]*:)[ \t\f\r]*(?:#[^\n]*)?")
 
 
-def skeleton(text: str, lines: list[Line]) -> tuple[str, list[Line]]:
-    """`text` with every line strictly between the first and the last line of a code block replaced
-    by spaces, and its lines with those marked blank: the same length, offsets and line breaks, but
-    the parser reads two code lines per block instead of all of them (in a robot file most lines are
-    Python). The model is unchanged: a code block is cut from the original text between the lines of
-    its first and last code line, and the grammar never looks at the lines in between."""
+def skeleton(text: str, lines: list[Line]) -> tuple[str, list[Line], dict[int, int]]:
+    """`text` with every line of a code block but its last replaced by spaces, its lines with those
+    marked blank, and {last code line: first code line} of each block so cut: the same length,
+    offsets and line breaks, but the parser reads one code line per block instead of all of them (in
+    a robot file most lines are Python). The model is unchanged: a code block is cut from the original
+    text between its first code line (from the map) and its last, and the grammar never looks at the
+    lines in between; the last line, kept, ends the block's range and its elements'."""
     blanked: list[int] = []
+    first_of: dict[int, int] = {}
     i, n = 0, len(lines)
     while i < n:
         ln = lines[i]
@@ -286,9 +288,11 @@ def skeleton(text: str, lines: list[Line]) -> tuple[str, list[Line]]:
             if not lines[i].blank:
                 run.append(lines[i].number)
             i += 1
-        blanked.extend(run[1:-1])
+        if len(run) > 1:
+            blanked.extend(run[:-1])
+            first_of[run[-1]] = run[0]
     if not blanked:
-        return text, lines
+        return text, lines, first_of
     pieces, pos = [], 0
     new_lines = list(lines)
     for k in blanked:
@@ -298,4 +302,4 @@ def skeleton(text: str, lines: list[Line]) -> tuple[str, list[Line]]:
         pos = ln.end
         new_lines[k] = Line(ln.number, ln.start, ln.end, 0, True, True)
     pieces.append(text[pos:])
-    return "".join(pieces), new_lines
+    return "".join(pieces), new_lines, first_of

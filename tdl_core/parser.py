@@ -35,7 +35,7 @@ def _positioned(node) -> bool:
     return not (isinstance(node, Token) and node.type in _LAYOUT_TOKENS)
 
 _lock = threading.Lock()
-_SKELETON = True  # parse code blocks' first and last lines only (layout.skeleton); False for tests
+_SKELETON = True  # parse code blocks' last lines only (layout.skeleton); False for tests
 _FAST_REFS = True  # lex well-formed reference and header lines as one token each; False for tests
 _FAST_ONLY = frozenset({"REF_LINE", "SA_LINE", "COMPOSITE_LINE", "TASK_LINE"})  # never named in a message
 _FAST_ALTERNATIVES = re.compile(r"^[ \t]*\| (?:REF_LINE|SA_LINE|COMPOSITE_LINE|TASK_LINE)\b.*$", re.M)
@@ -200,6 +200,7 @@ class _Builder:
         # when that fails, the text itself again, later with stray lines blanked.
         self.text, self.lines = text, layout.split_lines(text)
         self.diagnostics: list[Diagnostic] = []
+        self._first_code: dict[int, int] = {}  # last line -> first line of the blocks layout.skeleton cut
         self.base = 0
 
     # ----- positions
@@ -238,13 +239,16 @@ class _Builder:
             # A file that parses as a whole parses the same with its code blocks' insides blanked:
             # those lines are code wherever they are (layout.skeleton), and the model takes a block's
             # text from the source. A file that does not is recovered from its real text.
-            text = layout.skeleton(self.text, self.lines)[0] if _SKELETON else self.text
+            text = self.text
+            if _SKELETON:
+                text, _, self._first_code = layout.skeleton(self.text, self.lines)
             tree, problems = _parse_fragment(text, "start", base)
             self._layout(problems)
             for item in tree.children:
                 self._item(item, robots, composites)
         except _Failure:
             self.diagnostics.clear()
+            self._first_code = {}  # the recovery reads the real text: every code line is there
             self._blank_stray_lines(base)
             for n, block in enumerate(layout.top_level(self.lines)):
                 if n > 0 and self.lines[block.first].indent != base:
@@ -486,12 +490,13 @@ class _Builder:
 
     # ----- tree → model
     def _item(self, item: Tree, robots: list, composites: list) -> None:
-        if item.data == "robot":
+        data = str(item.data)  # a lark Token: comparing it to a str runs Python code, a str does not
+        if data == "robot":
             head = item.children[0]
             members = [(self.base, m) for m in item.children[1:]]
             robots.append(self._robot_from_parts(str(head.children[1]), self.tok_range(head.children[1]),
                                                  None, members, self.tree_range(item)))
-        elif item.data == "composite_task":
+        elif data == "composite_task":
             composites.append(self._composite(item))
 
     def _robot_from_parts(self, name: str, name_range: Range, block: layout.Block | None,
@@ -503,7 +508,7 @@ class _Builder:
         saved = self.base
         for base, m in members:
             self.base = base
-            kind = m.data
+            kind = str(m.data)
             if kind == "published_data":
                 for t in m.children[1:]:
                     published.append(self._topic(t))
@@ -553,8 +558,11 @@ class _Builder:
 
     def _code(self, block: Tree, language: str) -> CodeBlock:
         lines = [tok for tok in block.children if isinstance(tok, Token) and tok.type == "CODE_LINE"]
-        first = self.index.position(self.base + lines[0].start_pos).line
-        last = self.index.position(self.base + lines[-1].start_pos).line
+        last = self._base_line - 1 + lines[-1].line  # lark's line, 1-based in the fragment
+        # The first code line: parsed, or blanked by layout.skeleton (which says where it was).
+        first = self._first_code.get(last) if self._first_code else None
+        if first is None:
+            first = self._base_line - 1 + lines[0].line
         start = self.index.line_starts[first]
         end = self.index.line_end(last)
         raw = self.text[start:end]  # the source, less any stray line blanked by the recovery
@@ -583,7 +591,7 @@ class _Builder:
         for opt in r.children[1:]:
             if opt is None:
                 continue
-            kind = opt.data
+            kind = str(opt.data)
             if kind == "id_opt":
                 fields["id"] = _unquote(opt.children[1])
                 fields["id_range"] = self.tok_range(opt.children[1])
@@ -748,14 +756,21 @@ def dedent(raw: str) -> tuple[str, tuple[int, ...]]:
             common = common[:-1]
     min_width = min(indent_width(p) for p in prefixes)
     out, stripped = [], []
+    if indent_width(common) == min_width:  # the usual case: one literal prefix
+        n = len(common)
+        for ln in lines:
+            if not ln.strip():
+                out.append("")
+                stripped.append(0)
+                continue
+            cut = n if ln.startswith(common) else len(leading_whitespace(ln))  # a comment line
+            out.append(ln[cut:].rstrip())
+            stripped.append(cut)
+        return "\n".join(out), tuple(stripped)
     for ln in lines:
         if not ln.strip():
             out.append("")
             stripped.append(0)
-        elif indent_width(common) == min_width:
-            cut = len(common) if ln.startswith(common) else len(leading_whitespace(ln))  # a comment line
-            out.append(ln[cut:].rstrip())
-            stripped.append(cut)
         else:
             cut, width = 0, 0
             while cut < len(ln) and ln[cut] in " \t\f" and width < min_width:
