@@ -304,9 +304,9 @@ def _contract_members() -> dict[str, tuple[str, ...]]:
 
 
 @lru_cache(maxsize=2048)
-def lint_source(source: str, kind: str) -> tuple[tuple[int, int, int, str, str], ...]:
-    """(0-based line, column, end column or -1, message, pyflakes class) of every warning of a
-    virtual module; cached by its text, so typing in one action re-lints that action only."""
+def lint_source(source: str, kind: str) -> tuple[tuple[int, int, int, str, str, str], ...]:
+    """(0-based line, column, end column or -1, message, pyflakes class, its first argument) of every
+    warning of a virtual module; cached by its text, so typing in one action re-lints that action only."""
     from pyflakes import checker
 
     try:
@@ -327,7 +327,7 @@ def lint_source(source: str, kind: str) -> tuple[tuple[int, int, int, str, str],
         end = -1
         if name in ("UndefinedName", "UndefinedLocal", "UnusedVariable") and m.message_args:
             end = m.col + len(str(m.message_args[0]))
-        out.append((m.lineno - 1, m.col, end, text, name))
+        out.append((m.lineno - 1, m.col, end, text, name, str(m.message_args[0]) if m.message_args else ""))
     members = _contract_members()
     rebound = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
     rebound |= {a.arg for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.Lambda)) for a in n.args.args}
@@ -339,8 +339,73 @@ def lint_source(source: str, kind: str) -> tuple[tuple[int, int, int, str, str],
             end = n.end_col_offset if n.end_lineno == n.lineno else -1
             col = (end - len(n.attr)) if end != -1 else n.col_offset
             out.append((n.lineno - 1 if end != -1 else n.end_lineno - 1, col, end,
-                        f"{n.value.id!r} has no member {n.attr!r}{hint}", "UnknownMember"))
+                        f"{n.value.id!r} has no member {n.attr!r}{hint}", "UnknownMember", n.attr))
     return tuple(out)
+
+
+def lint_module(robot: Robot, block: CodeBlock) -> Virtual:
+    """The module a block is linted in: the contract and the block alone (an action as a function
+    with its parameters). What setup: and the other actions define is not in it: their names are
+    known instead (`known_names`), so that typing in setup: or renaming an action re-lints nothing
+    else, and a module is linted once per text of its own block (lint_source's cache)."""
+    action = next((a for a in robot.simple_actions if a.code is block), None)
+    kind = "setup" if block is robot.setup else "action" if action else "node"
+    lines = [PREAMBLE.rstrip("\n")]
+    shift = 0
+    if action is not None:
+        params = [p.name for p in action.parameters if _stub_name(p.name)]
+        name = action.name if _stub_name(action.name) else action.name + "_"
+        lines.append(f"def {name}({', '.join(dict.fromkeys(params))}):")
+        unit = _indent_unit(block)
+        shift = len(unit)
+        lines.extend(unit + ln for ln in block.dedented.split("\n"))
+    else:
+        lines.extend(block.dedented.split("\n"))
+    return Virtual("\n".join(lines) + "\n", block, kind, len(lines) - len(block.stripped), shift, robot)
+
+
+@lru_cache(maxsize=1024)
+def module_names(source: str) -> frozenset[str] | None:
+    """The names Python code binds at its top level (None if it does not parse): setup:'s globals."""
+    try:
+        tree = ast.parse(source)
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        return None
+    names: set[str] = set()
+    todo = list(tree.body)
+    while todo:
+        node = todo.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+            continue  # their bodies bind local names
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            names.update((a.asname or a.name).split(".")[0] for a in node.names if a.name != "*")
+            continue
+        if isinstance(node, ast.Global):
+            names.update(node.names)
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.stmt):
+                todo.append(child)
+            elif isinstance(child, ast.excepthandler):
+                todo.extend(child.body)
+                if child.name:
+                    names.add(child.name)
+            else:
+                names.update(n.id for n in ast.walk(child) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store))
+    return frozenset(names)
+
+
+def known_names(robot: Robot, kind: str) -> frozenset[str] | None:
+    """Names a block may use besides its own and the contract's: setup:'s globals and the simple
+    actions (for setup: and actions; a rosNode is a module of its own). None: setup: does not parse,
+    so what it defines is unknown."""
+    if kind == "node":
+        return frozenset()
+    actions = frozenset(a.name for a in robot.simple_actions)
+    if robot.setup is None or kind == "setup":
+        return actions
+    names = module_names(robot.setup.dedented)
+    return None if names is None else names | actions
 
 
 def lint_block(file: str, robot: Robot, block: CodeBlock) -> list[Diagnostic]:
@@ -348,13 +413,14 @@ def lint_block(file: str, robot: Robot, block: CodeBlock) -> list[Diagnostic]:
     TDL201 says what is wrong)."""
     if python_syntax_error(block.dedented) is not None:
         return []
-    v = virtual_module(robot, block)
+    v = lint_module(robot, block)
+    known = known_names(robot, v.kind)
     out = []
-    for line0, col, end, message, name in lint_source(v.source, v.kind):
+    for line0, col, end, message, name, arg in lint_source(v.source, v.kind):
         if not v.first <= line0 < v.first + len(block.stripped):
-            continue  # the preamble, setup or a stub: not this block's business
-        if not v.setup_ok and name == "UndefinedName":
-            continue  # setup: does not parse, so its names are unknown here
+            continue  # the preamble: not this block's business
+        if name == "UndefinedName" and (known is None or arg in known):
+            continue  # defined by setup: or an action (or setup: does not parse: unknown)
         start = v.to_source(line0, col)
         stop = v.to_source(line0, end) if end != -1 else None
         if stop is None or stop <= start:
@@ -363,15 +429,25 @@ def lint_block(file: str, robot: Robot, block: CodeBlock) -> list[Diagnostic]:
     return out
 
 
+_LINTED: dict[str, tuple[Document, list[Diagnostic]]] = {}  # file -> (the document linted, its warnings)
+
+
 def lint_document(doc: Document | None) -> list[Diagnostic]:
-    """TDL204 warnings of every Python block of a document."""
+    """TDL204 warnings of every Python block of a document (remembered for the document object: a
+    publish after an edit elsewhere costs nothing here)."""
     if doc is None:
         return []
+    cached = _LINTED.get(doc.file)
+    if cached is not None and cached[0] is doc:
+        return cached[1]
     out = []
     for robot in doc.robots:
         for block in robot.code_blocks():
             if block.language == "python":
                 out.extend(lint_block(doc.file, robot, block))
+    if len(_LINTED) > 64:
+        _LINTED.clear()
+    _LINTED[doc.file] = (doc, out)
     return out
 
 
