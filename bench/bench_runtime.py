@@ -49,7 +49,7 @@ def write_project(folder: Path, n: int) -> list[str]:
     names = [f"r{i:02d}" for i in range(n)]
     for i, name in enumerate(names):
         (folder / f"{name}.tdl").write_text(robot_text(name, 60.0 + 0.0005 * i, 5.0, ["mark", "work"]))
-    tasks = [f"compositeTask Team(lat, lng):"]
+    tasks = ["compositeTask Team(lat, lng):"]
     for i in range(n):
         tasks += [f"    task t{i}():", f'        mark(args=("t{i}")):']
     tasks += ["", "compositeTask Long(lat, lng):", "    task job():", '        work(args=("60")):', ""]

@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 from . import protocol as P
 from .auctioneer import Auctioneer
 
-
 MAX_REQUESTS = 200
 
 

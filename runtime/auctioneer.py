@@ -489,8 +489,9 @@ class Auctioneer:
                                                        for it in items])))
 
     def _close(self, now: float, live: dict) -> None:
-        from .allocation import CompositeTask, Robot, SubTask, allocate
         import numpy as np
+
+        from .allocation import CompositeTask, Robot, SubTask, allocate
 
         a, self.auction = self.auction, None
         bids = {r: costs for r, costs in a["bids"].items() if r in live and live[r]["state"] == "idle"}

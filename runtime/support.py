@@ -24,7 +24,6 @@ block: the executor keeps delivering callbacks (odometry, subscriptions made in 
 from __future__ import annotations
 
 import importlib
-import json
 import math
 import os
 import sys
@@ -32,7 +31,6 @@ import threading
 import time
 import traceback
 from collections import namedtuple
-
 
 Pose = namedtuple("Pose", "x y yaw stamp")
 """The latest pose from the robot's `odom` topic: metres and radians in the odometry frame, and the
@@ -105,9 +103,39 @@ class Context:
                 return False
         return True
 
+    def now(self) -> float:
+        """Seconds on the node's clock (simulated time under use_sim_time), else the wall clock."""
+        if self.node is not None:
+            try:
+                return self.node.get_clock().now().nanoseconds * 1e-9
+            except Exception:  # the node is gone
+                pass
+        return time.time()
+
+    def _sim_time(self) -> bool:
+        if self.node is None:
+            return False
+        try:
+            return bool(self.node.get_parameter("use_sim_time").value)
+        except Exception:
+            return False
+
     def sleep(self, seconds: float) -> bool:
-        """Sleep `seconds`, returning early if cancelled. True if it slept the whole time."""
-        return not self._cancel.wait(max(0.0, float(seconds)))
+        """Sleep `seconds` of the node's clock (simulated time too), returning early (False) if
+        cancelled. True if it slept the whole time."""
+        seconds = max(0.0, float(seconds))
+        if not self._sim_time():
+            return not self._cancel.wait(seconds)
+        end = self.now() + seconds
+        while True:
+            left = end - self.now()
+            if left <= 0:
+                return True
+            if self._cancel.wait(min(left, 0.005)):  # sim time may run faster than the wall clock
+                return False
+
+    def _deadline(self, timeout: float | None):
+        return None if timeout is None else self.now() + timeout
 
     def check(self) -> None:
         """Raise `Cancelled` if the running action has been cancelled."""
@@ -130,9 +158,9 @@ class Context:
     def wait_for_pose(self, timeout: float | None = None):
         """Wait until a pose is known (or `timeout` seconds, or cancellation); returns `pose()`."""
         self._ensure_odometry()
-        deadline = None if timeout is None else time.monotonic() + timeout
+        deadline = self._deadline(timeout)
         while not self._pose_seen.is_set() and not self._cancel.is_set():
-            left = 0.05 if deadline is None else min(0.05, deadline - time.monotonic())
+            left = 0.05 if deadline is None else min(0.05, deadline - self.now())
             if left <= 0:
                 break
             self._pose_seen.wait(left)

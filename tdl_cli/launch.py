@@ -263,7 +263,7 @@ class Launcher:
 
 
 def run(args) -> int:
-    build = Path(args.build)
+    build = Path(args.build).resolve()
     try:
         manifest = _manifest(build)
         ws = build / manifest.get("workspace", "ros2_ws")
