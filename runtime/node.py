@@ -48,6 +48,15 @@ class Dropper:
             self.logger.warning(f"dropped a message on {topic} from {key[0]}: {key[1]}")
 
 
+def odometry_to_geo(x: float, y: float, lat0: float, lng0: float) -> tuple[float, float]:
+    """An odometry position (metres east x, north y of `geo_origin`) as (lat, lng), on a sphere
+    (111 320 m per degree of latitude), as the examples' gps nodes compute it."""
+    import math
+
+    m_per_deg = 111_320.0
+    return lat0 + y / m_per_deg, lng0 + x / (m_per_deg * math.cos(math.radians(lat0)))
+
+
 def _preload_allocation() -> None:
     try:
         from . import allocation  # noqa: F401
@@ -76,7 +85,8 @@ class TaskAllocationNode:
             max_attempts=int(p("max_attempts", 3).value),
         )
         method = str(p("allocation_method", "default").value)
-        self.static_position = list(p("position", [0.0, 0.0, 0.0]).value)[:3]  # [lat, lng, set?]
+        self.static_position = list(p("position", [0.0, 0.0]).value)[:2]  # [lat, lng]; 0, 0 = unset
+        self.geo_origin = list(p("geo_origin", [0.0, 0.0]).value)[:2]  # odometry (0, 0) is here
         self.agent = Agent(module.ROBOT_NAME, {n: tuple(ps) for n, (_, ps) in module.ACTIONS.items()},
                            timings=t, method=method, package=module.PACKAGE,
                            node_name=node.get_fully_qualified_name(), incarnation=uuid.uuid4().hex[:12])
@@ -144,12 +154,14 @@ class TaskAllocationNode:
                 pos = (float(lat), float(lng))
         except ValueError:
             pos = None
-        if pos is None and len(self.static_position) >= 2 and any(self.static_position[:2]):
+        pose = ctx.pose()
+        if pos is None and pose is not None and len(self.geo_origin) == 2 and any(self.geo_origin):
+            pos = odometry_to_geo(pose.x, pose.y, float(self.geo_origin[0]), float(self.geo_origin[1]))
+        if pos is None and len(self.static_position) == 2 and any(self.static_position):
             pos = (float(self.static_position[0]), float(self.static_position[1]))
         if pos is not None and not (-90 <= pos[0] <= 90 and -180 <= pos[1] <= 180):
             pos = None
         self.agent.position = pos
-        pose = ctx.pose()
         self.agent.pose = None if pose is None else {"x": pose.x, "y": pose.y, "yaw": pose.yaw}
         self.agent.published = {name: {"topic": ctx.resolved(topic), "value": ctx.data(name)}
                                 for name, topic in ctx.published_data.items()}

@@ -103,6 +103,27 @@ class Team:
                 codes[robot] = p.wait()
         return codes
 
+    def leftovers(self) -> list[int]:
+        """Processes `tdl launch` started that are still alive (there must be none after stop)."""
+        alive = []
+        for robot in self.outputs:
+            for _, _, pid in STARTED.findall(self.output(robot)):
+                try:
+                    os.kill(int(pid), 0)
+                except ProcessLookupError:
+                    continue
+                except PermissionError:
+                    pass
+                # a zombie is gone for our purposes
+                try:
+                    with open(f"/proc/{pid}/stat") as f:
+                        if f.read().split(") ", 1)[1].startswith("Z"):
+                            continue
+                except OSError:
+                    continue
+                alive.append(int(pid))
+        return alive
+
     # ------------------------------------------------------------ missions
     def tdl(self, *args: str, timeout: float = 90.0, host: list[str] | None = None) -> subprocess.CompletedProcess:
         return subprocess.run([*(host or []), *TDL, *args], env=self.env, cwd=str(self.folder), capture_output=True, text=True,

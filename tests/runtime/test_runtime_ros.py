@@ -50,7 +50,9 @@ def team(desk_build, tmp_path):
     t = Team(desk_build, tmp_path, next(_domains))
     yield t
     codes = t.stop()
+    left = t.leftovers()
     clean_shm(before)
+    assert not left, f"tdl launch left processes behind: {left}"
     bad = {r: (c, t.output(r)[-3000:]) for r, c in codes.items() if c != 0 and r not in t.killed}
     assert not bad, bad  # every robot not killed on purpose stopped cleanly
 

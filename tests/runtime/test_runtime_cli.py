@@ -1,0 +1,133 @@
+"""`tdl mission submit` refuses a bad mission file before anything is sent (no ROS needed: it exits
+before joining the graph), and `tdl launch --dry-run` shows exactly the processes the generated
+launch description declares."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from runtime.node import odometry_to_geo
+from tdl_cli.mission import MissionFileError, make_submit, read_mission_file
+
+REPO = Path(__file__).resolve().parents[2]
+FOOTBALL = REPO / "examples" / "football"
+TDL = [sys.executable, "-m", "tdl_cli.main"]
+
+
+def tdl(*args, cwd=None, timeout=300):
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    return subprocess.run([*TDL, *map(str, args)], capture_output=True, text=True, env=env, cwd=cwd, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def football_build(tmp_path_factory):
+    out = tmp_path_factory.mktemp("football") / "build"
+    r = tdl("build", FOOTBALL, "-o", out)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def tasks(football_build):
+    return {c["name"]: c for c in json.loads((football_build / "mission" / "tasks.json").read_text())["composite_tasks"]}
+
+
+def test_a_good_mission_becomes_a_submit_carrying_its_definitions(tasks):
+    msg = make_submit({"composite_tasks": [{"name": "Play_Ball", "lat": 60.3693, "lng": 5.3509, "timeout": 60}],
+                       "action_timeout": 20}, tasks, "m.json", "m1")
+    assert msg["schema"] == "tdl.submit" and msg["mission"] == "m1" and msg["action_timeout"] == 20
+    entry = msg["composite_tasks"][0]
+    assert entry == {"id": "Play_Ball-1", "name": "Play_Ball", "values": {}, "lat": 60.3693, "lng": 5.3509,
+                     "timeout": 60}
+    kick = msg["definitions"]["Play_Ball"]["tasks"][1]["actions"][2]
+    assert kick["name"] == "kickBall" and kick["after"] == ["keeper_ready"]
+    assert set(msg["definitions"]) == {"Play_Ball"}  # only what the mission uses travels
+
+
+@pytest.mark.parametrize("mission, where", [
+    ({"composite_tasks": [{"name": "Play_Bal", "lat": 60, "lng": 5}]},
+     "composite_tasks[0].name: unknown composite task 'Play_Bal'; did you mean 'Play_Ball'?"),
+    ({"composite_tasks": [{"name": "Play_Ball", "lat": 60}]}, "composite_tasks[0]: missing parameter(s) lng"),
+    ({"composite_tasks": [{"name": "Play_Ball", "lat": 60, "lng": 5, "speed": 3}]},
+     "composite_tasks[0].speed: unknown key"),
+    ({"composite_tasks": [{"name": "Play_Ball", "lat": 91, "lng": 5}]}, "composite_tasks[0].lat: must be in"),
+    ({"composite_tasks": [{"name": "Play_Ball", "lat": True, "lng": 5}]}, "composite_tasks[0].lat: must be a finite"),
+    ({"composite_tasks": []}, "composite_tasks: must be a non-empty list"),
+    ({"composite_tasks": [{"id": "a/b", "name": "Play_Ball", "lat": 60, "lng": 5}]}, "composite_tasks[0].id"),
+    ({"composite_tasks": [{"id": "x", "name": "Warm_Up", "lat": 60, "lng": 5},
+                          {"id": "x", "name": "Warm_Up", "lat": 60, "lng": 5}]}, "composite_tasks[1].id: duplicate"),
+    ({"missions": []}, "missions: unknown key"),
+])
+def test_a_bad_mission_names_the_place(tasks, mission, where):
+    with pytest.raises(MissionFileError, match="m.json: " + where.replace("[", r"\[").replace("]", r"\]")
+                       .replace("(", r"\(").replace(")", r"\)").replace("?", r"\?")):
+        make_submit(mission, tasks, "m.json", "m1")
+
+
+def test_mission_files_are_read_strictly(tmp_path):
+    (tmp_path / "dup.json").write_text('{"composite_tasks": [], "composite_tasks": []}')
+    with pytest.raises(MissionFileError, match="duplicate key 'composite_tasks'"):
+        read_mission_file(tmp_path / "dup.json")
+    (tmp_path / "bad.json").write_text('{"composite_tasks": [\n  {"name": }]}')
+    with pytest.raises(MissionFileError, match=r"bad.json:2:12: not JSON"):
+        read_mission_file(tmp_path / "bad.json")
+    (tmp_path / "m.yaml").write_text("composite_tasks:\n  - name: Warm_Up\n    lat: 60.1\n    lng: 5.3\n")
+    assert read_mission_file(tmp_path / "m.yaml")["composite_tasks"][0]["lat"] == 60.1
+    (tmp_path / "bad.yaml").write_text("composite_tasks: [\n")
+    with pytest.raises(MissionFileError, match=r"bad.yaml:\d+:\d+: not YAML"):
+        read_mission_file(tmp_path / "bad.yaml")
+
+
+def test_submit_exits_2_and_sends_nothing_on_a_bad_file(football_build, tmp_path):
+    (tmp_path / "m.json").write_text('{"composite_tasks": [{"name": "Nope", "lat": 60, "lng": 5}]}')
+    r = tdl("mission", "submit", tmp_path / "m.json", "--build", football_build, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.startswith("tdl mission: ") and "unknown composite task 'Nope'" in r.stderr
+    assert "Traceback" not in r.stderr and r.stdout == ""
+    r = tdl("mission", "submit", tmp_path / "m.json", "--build", tmp_path / "nothing", timeout=60)
+    assert r.returncode == 2 and "tasks.json not found" in r.stderr
+
+
+def test_launch_dry_run_is_the_launch_description(football_build):
+    from ros_team import helpers
+
+    if helpers.colcon_executable() is None:
+        pytest.skip("colcon is not installed: pip install colcon-common-extensions (the test extra)")
+    r = tdl("launch", football_build, "youbot", "--sim-time", "-p", "bid_window:=0.1", "--dry-run", timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    plan = json.loads(r.stdout)
+    procs = {p["node"]: p for p in plan["processes"]}
+    assert list(procs) == ["gps", "task_allocation"]  # launch-file order, the task allocation module last
+    ta = procs["task_allocation"]["cmd"]
+    assert ta[0].endswith("install/youbot_tdl/lib/youbot_tdl/task_allocation")
+    args = ta[ta.index("--ros-args"):]
+    assert ["-r", "__node:=task_allocation", "-r", "__ns:=/youbot"] == args[1:5]
+    params = args[args.index("--params-file") + 1]
+    assert params.endswith("install/youbot_tdl/share/youbot_tdl/config/task_allocation.yaml") and Path(params).exists()
+    assert "/tf:=/youbot/tf" in args and "use_sim_time:=true" in args and "bid_window:=0.1" in args
+    assert "bid_window:=0.1" not in procs["gps"]["cmd"]  # -p is for the task allocation modules only
+    # the provided tf2_ros node is not installed with the wheels: one line, skipped
+    assert plan["skipped"] == ["youbot: skipping node base_to_camera: executable 'static_transform_publisher' "
+                               "of package 'tf2_ros' is not installed"]
+    assert r.stderr.count("skipping node") == 1
+
+
+def test_launch_refuses_an_unknown_robot_and_a_missing_build(football_build, tmp_path):
+    r = tdl("launch", football_build, "r2d2", "--dry-run", timeout=600)
+    assert r.returncode == 2 and "no robot 'r2d2'" in r.stderr and "youbot_2" in r.stderr
+    r = tdl("launch", tmp_path, timeout=60)
+    assert r.returncode == 2 and "tdl-build.json not found" in r.stderr
+
+
+def test_odometry_converts_to_the_fields_geography():
+    lat, lng = odometry_to_geo(0.0, 0.0, 60.36915, 5.35078)
+    assert (lat, lng) == (60.36915, 5.35078)
+    lat, lng = odometry_to_geo(10.0, 111.32, 60.36915, 5.35078)  # 10 m east, 111.32 m north
+    assert lat == pytest.approx(60.36915 + 0.001)
+    assert lng == pytest.approx(5.35078 + 10 / (111_320 * 0.4945), rel=1e-3)
