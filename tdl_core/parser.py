@@ -45,6 +45,30 @@ def _parser() -> tuple[Lark, layout.TdlIndenter]:
     return _build_parser(_FAST_REFS)
 
 
+_GRAMMAR_CACHE: str | bool = False
+
+
+def enable_grammar_cache(folder: str | None = None) -> str | None:
+    """Let lark keep the LALR tables in a file between processes (loading them takes ~8 ms, building
+    them 50-150 ms: a good part of a `tdl check` process, or of the server's start-up). The core writes
+    nothing unless an edge calls this (the CLI and the language server do). The file goes into
+    `folder`, by default $XDG_CACHE_HOME/tdl or ~/.cache/tdl, per user (lark's own default is a shared
+    temporary folder); lark checks its hash of the grammar, its options and versions before use.
+    Returns the file, or None when there is nowhere to put it."""
+    global _GRAMMAR_CACHE
+    import os
+
+    if folder is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        folder = os.path.join(base, "tdl")
+    try:
+        os.makedirs(folder, mode=0o700, exist_ok=True)
+    except OSError:
+        return None
+    _GRAMMAR_CACHE = os.path.join(folder, "tdl-grammar.lark-cache")
+    return _GRAMMAR_CACHE
+
+
 @lru_cache(maxsize=2)
 def _build_parser(fast_refs: bool) -> tuple[Lark, layout.TdlIndenter]:
     grammar = resources.files(__package__).joinpath("tdl.lark").read_text(encoding="utf-8")
@@ -52,7 +76,8 @@ def _build_parser(fast_refs: bool) -> tuple[Lark, layout.TdlIndenter]:
         grammar = _FAST_ALTERNATIVES.sub("", grammar)
     post = layout.TdlIndenter()
     lark = Lark(grammar, parser="lalr", lexer="contextual", postlex=post, start=START_SYMBOLS,
-                propagate_positions=_positioned, maybe_placeholders=True, cache=False)
+                propagate_positions=_positioned, maybe_placeholders=True,
+                cache=_GRAMMAR_CACHE if fast_refs else False)
     return lark, post
 
 

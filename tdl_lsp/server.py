@@ -254,6 +254,9 @@ def initialized(ls: TdlServer, params: lsp.InitializedParams) -> None:
     count = 0
     budget = indexing.Budget()
     progress = _progress(ls)
+    # Indexing allocates what it keeps: collections during it (several full ones as the heap grows)
+    # would free nothing. (Were an exception to skip the enable below, each publish still collects.)
+    gc.disable()
     for root in ls.state.roots:
         path = uri_to_path(root)
         if not path:
@@ -272,6 +275,7 @@ def initialized(ls: TdlServer, params: lsp.InitializedParams) -> None:
         progress(None, None)
     log.info("indexed %d .tdl files in %.3f s", count, time.perf_counter() - t0)
     gc.freeze()  # the indexed model is long-lived: keep it out of every later collection
+    gc.enable()
     ls.window_log_message(lsp.LogMessageParams(type=lsp.MessageType.Info,
                                                message=f"tdl-lsp: indexed {count} .tdl file(s)"))
     ws_caps = ls.client_capabilities.workspace
@@ -528,6 +532,9 @@ def code_action(ls: TdlServer, params: lsp.CodeActionParams):
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tdl-lsp", description="TDL language server")
+    from tdl_core.parser import enable_grammar_cache
+
+    enable_grammar_cache()  # start-up: the parser tables from the last run (~8 ms, not 50-150 ms)
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--stdio", action="store_true", help="talk over stdin/stdout (the default)")
     mode.add_argument("--tcp", action="store_true", help="listen on a TCP port")
