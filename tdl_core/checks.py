@@ -264,6 +264,7 @@ def check_document(doc: Document) -> list[Diagnostic]:
         if robot.setup:
             out.extend(check_python(robot.setup, f))
         _duplicates(robot.simple_actions, f"in robot {robot.name!r}", "simple action", f, out)
+        out.extend(_second_setup(doc, robot))
         _duplicates(robot.ros_nodes, f"in robot {robot.name!r}", "ROS node", f, out)
         for action in robot.simple_actions:
             names: dict[str, object] = {}
@@ -298,6 +299,31 @@ def check_document(doc: Document) -> list[Diagnostic]:
                                 f, topic.topic_range))
     for ct in doc.composite_tasks:
         _duplicates(ct.tasks, f"in composite task {ct.name!r}", "task", f, out)
+    return out
+
+
+_SETUP_RE = re.compile(r"[ \t\f]*setup[ \t]*:[ \t]*(?:#.*)?\r?$")
+
+
+def _second_setup(doc: Document, robot) -> list[Diagnostic]:
+    """TDL101 for a second `setup:` of a robot: the model keeps one, so the other would be lost."""
+    if robot.setup is None:
+        return []
+    code: set[int] = set()  # lines inside code blocks: a `setup:` there is Python's business
+    for b in robot.code_blocks():
+        code.update(range(b.first_line, b.first_line + len(b.stripped)))
+    lines = doc.text.split("\n")
+    headers = [n for n in range(robot.range.start.line, min(robot.range.end.line + 1, len(lines)))
+               if n not in code and _SETUP_RE.match(lines[n])]
+    out = []
+    for n in headers[1:]:
+        col = len(lines[n]) - len(lines[n].lstrip(" \t\f"))
+        first = headers[0]
+        fcol = len(lines[first]) - len(lines[first].lstrip(" \t\f"))
+        out.append(diag("TDL101", f"robot {robot.name!r} has a second setup: block (a robot has one: only the last "
+                                  "is used; put its code in one)", doc.file, Range(Position(n, col), Position(n, col + 5)),
+                        related=(Related(doc.file, Range(Position(first, fcol), Position(first, fcol + 5)),
+                                         "first definition"),)))
     return out
 
 

@@ -40,3 +40,18 @@ def test_a_consistent_file_or_an_equal_width_gets_nothing():
     # an error on a line whose indentation matches the lines above: no talk of tabs
     diags = _diags("robot r:\n    simpleAction a():\n        pass(\n")
     assert diags and not any("indented with" in d.message for d in diags)
+
+
+def test_a_second_setup_is_reported_not_lost():
+    """The model keeps one setup: per robot; a second one (whose code would replace the first) is TDL101,
+    before and after an edit (the incremental parse goes through the same check)."""
+    text = "robot r:\n    setup:\n        x = 1\n    simpleAction a():\n        pass\n    setup:\n        y = 2\n"
+    ws = Workspace()
+    for version in (text, text.replace("y = 2", "y = 3")):
+        ws.set_document("s.tdl", version)
+        [d] = [d for d in ws.all_diagnostics() if d.code == "TDL101"]
+        assert d.range.start.line == 5 and "second setup:" in d.message
+        assert d.related[0].range.start.line == 1
+    # `setup:` inside Python (a string, say) is not a header
+    ws.set_document("s.tdl", "robot r:\n    setup:\n        x = '''\n        setup:\n        '''\n")
+    assert [d for d in ws.all_diagnostics() if d.code == "TDL101"] == []
