@@ -348,7 +348,10 @@ def explain_indentation(doc: Document, diagnostics: list[Diagnostic]) -> list[Di
         kind = _indent_kind(lines[n])
         if kind not in ("tab", "space"):
             continue
-        above = next((ln for ln in reversed(lines[:n]) if ln.strip() and not ln.lstrip().startswith("#")), None)
+        k = n - 1  # the nearest line above with code (scanning back, not copying lines[:n]: linear)
+        while k >= 0 and (not lines[k].strip() or lines[k].lstrip().startswith("#")):
+            k -= 1
+        above = lines[k] if k >= 0 else None
         other = _indent_kind(above) if above is not None else ""
         if other in ("tab", "space") and other != kind:
             tabs, spaces = ("tabs", "spaces") if kind == "tab" else ("spaces", "tabs")
