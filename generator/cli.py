@@ -15,8 +15,9 @@ from .writer import WriteError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("paths", nargs="+", metavar="PROJECT",
-                   help="a folder of .tdl files (searched recursively), or .tdl files")
+    p.add_argument("paths", nargs="*", metavar="PROJECT",
+                   help="a folder of .tdl files (its workspace files, as its project file tdl.toml or [tool.tdl] "
+                        "defines them), or .tdl files (default: the project of the current folder, else .)")
     p.add_argument("-o", "--out", default="build", metavar="OUT",
                    help="output folder (default: build): OUT/ros2_ws/src/<robot>_tdl, OUT/mission, "
                         "OUT/tdl-build.json")
@@ -40,6 +41,10 @@ def _display(path) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if not args.paths:
+        from tdl_core.project import default_paths
+
+        args.paths = default_paths()
     from tdl_cli.check import as_json, report
 
     if "@" not in args.email or args.email.startswith("@") or args.email.endswith("@") or " " in args.email:

@@ -12,7 +12,9 @@ from tdl_core import Diagnostic, Severity, load_workspace
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("paths", nargs="+", metavar="PATH", help=".tdl files or folders (searched recursively)")
+    p.add_argument("paths", nargs="*", metavar="PATH",
+                   help=".tdl files or folders (their workspace files, as the project file defines them)"
+                        " (default: the project of the current folder, i.e. the folder of the nearest tdl.toml or [tool.tdl], else .)")
     p.add_argument("--format", choices=["text", "json"], default="text",
                    help="text: file:line:col: severity: message [code] lines and a summary (default); "
                         "json: a list of {file, line, column, end_line, end_column, severity, code, message, related}")
@@ -80,6 +82,10 @@ def report(ws, load_errors, diags, fmt: str, out=sys.stdout) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    if not args.paths:
+        from tdl_core.project import default_paths
+
+        args.paths = default_paths()
     from tdl_core.parser import enable_grammar_cache
 
     enable_grammar_cache()  # the parser tables from the last run: ~8 ms instead of 50-150 ms

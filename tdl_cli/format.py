@@ -14,8 +14,9 @@ INDENTS = {"4": "    ", "2": "  ", "tab": "\t"}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("paths", nargs="+", metavar="PATH",
-                   help=".tdl files, or folders (their workspace files, as the project file defines them)")
+    p.add_argument("paths", nargs="*", metavar="PATH",
+                   help=".tdl files, or folders (their workspace files, as the project file defines them; "
+                        "default: the project of the current folder, else .)")
     p.add_argument("--check", action="store_true",
                    help="change nothing: list the files that would be reformatted, exit 1 if any")
     p.add_argument("--diff", action="store_true", help="change nothing: print what would change, as a unified diff")
@@ -24,6 +25,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if not args.paths:
+        from tdl_core.project import default_paths
+
+        args.paths = default_paths()
     files, errors = find_tdl_files(args.paths)
     for e in errors:
         print(f"{e.path}:1:1: error: {e.message} [TDL000]", file=sys.stderr)

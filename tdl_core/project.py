@@ -241,3 +241,12 @@ def in_workspace(folder: str | os.PathLike, file: str | os.PathLike) -> bool:
     if not _under_path(Path(os.path.abspath(file)), Path(os.path.abspath(folder))):
         return False
     return folder_project(folder).contains(file)
+
+
+def default_paths(cwd: str | os.PathLike = ".") -> list[str]:
+    """What a command given no path works on: the whole project the current folder is in (the
+    folder of the nearest project file), else the current folder."""
+    found = find_project_file(cwd)
+    if found is None:
+        return [os.fspath(cwd)]
+    return [os.path.relpath(found.parent, cwd) if os.path.isabs(found.parent) else os.fspath(found.parent)]

@@ -97,3 +97,22 @@ def test_task_file_alone_gets_one_note(tmp_path):
     diags = ws.all_diagnostics()
     assert sorted(d.code for d in diags) == ["TDL104", "TDL111"]
     assert "3 reference(s)" in next(d for d in diags if d.code == "TDL111").message
+
+
+def test_without_a_path_the_commands_take_the_whole_project(tmp_path):
+    """`tdl check` (and build, format) in a subfolder of a project: the project, as the editor sees it."""
+    _tree(tmp_path, {"tdl.toml": 'exclude = ["fixtures"]\n', "robots/r.tdl": ROBOT, "tasks.tdl": TASK,
+                     "fixtures/bad.tdl": "robot\n"})
+    r = subprocess.run([sys.executable, "-m", "tdl_cli.main", "check"], cwd=tmp_path / "robots", capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stdout
+    assert "2 file(s) checked: 0 error(s)" in r.stdout
+    r = subprocess.run([sys.executable, "-m", "tdl_cli.main", "format", "--check"], cwd=tmp_path / "robots",
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "2 already formatted" in r.stderr
+    # outside any project: the current folder
+    other = tmp_path.parent / (tmp_path.name + "_plain")
+    _tree(other, {"a.tdl": ROBOT})
+    r = subprocess.run([sys.executable, "-m", "tdl_cli.main", "check"], cwd=other, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0 and "1 file(s) checked" in r.stdout
