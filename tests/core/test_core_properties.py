@@ -53,6 +53,7 @@ def check_invariants(name: str, text: str) -> None:
     ws = Workspace()
     ws.set_document(name, text)
     ws.set_document("other/tasks.tdl", TASKS)  # cross-file checks run against the edited file too
+    text = normalize_line_breaks(text)  # a lone '\r' ends a line (the positions count it)
     index = LineIndex(text)
     for d in ws.diagnostics(name)[name]:
         _check_range(index, d.range, d)
