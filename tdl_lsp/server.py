@@ -283,7 +283,8 @@ def initialized(ls: TdlServer, params: lsp.InitializedParams) -> None:
         ls.client_register_capability(lsp.RegistrationParams(registrations=[lsp.Registration(
             id="tdl-watch", method=lsp.WORKSPACE_DID_CHANGE_WATCHED_FILES,
             register_options=lsp.DidChangeWatchedFilesRegistrationOptions(
-                watchers=[lsp.FileSystemWatcher(glob_pattern="**/*.tdl")]))]))
+                watchers=[lsp.FileSystemWatcher(glob_pattern=g)
+                          for g in ("**/*.tdl", "**/tdl.toml", "**/pyproject.toml")]))]))
     ls.schedule(delay=0)
 
 
@@ -318,6 +319,8 @@ def did_close(ls: TdlServer, params: lsp.DidCloseTextDocumentParams) -> None:
 
 @server.feature(lsp.WORKSPACE_DID_CHANGE_WATCHED_FILES)
 def did_change_watched(ls: TdlServer, params: lsp.DidChangeWatchedFilesParams) -> None:
+    if any(c.uri.endswith(("/tdl.toml", "/pyproject.toml")) for c in params.changes):
+        ls.state.project_changed()  # the workspace is what the project file says now, as for tdl check
     for change in params.changes:
         if not change.uri.endswith(".tdl"):
             continue

@@ -183,6 +183,18 @@ class ServerState:
                 count += 1
         return count
 
+    def project_changed(self) -> None:
+        """A project file (tdl.toml, pyproject.toml) changed: the workspace is what it says now.
+        Documents it no longer names are dropped (unless open), those it now names are read."""
+        wanted: set[str] = set()
+        for root in filter(None, map(uri_to_path, self.roots)):
+            wanted.update(path_to_uri(p) for p in workspace_files(root)[0])
+        for uri in list(self.ws.files):
+            if uri not in wanted and uri not in self.open and uri_to_path(uri) is not None:
+                self.remove(uri)
+        for uri in sorted(wanted - set(self.ws.files)):
+            self.load_from_disk(uri)
+
     def in_workspace(self, uri: str) -> bool:
         """Whether a file that appeared on disk belongs to the workspace of one of the roots (an
         open document always does)."""

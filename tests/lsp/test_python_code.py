@@ -57,6 +57,21 @@ async def test_the_project_file_decides_what_is_indexed(start_session, project):
     assert published == {"rover.tdl", "tasks.tdl"}  # fixtures/broken.tdl is excluded, as in tdl check
 
 
+async def test_a_changed_project_file_changes_the_workspace(start_session, project):
+    s = await start_session(root=project)
+    await s.published_for("tasks.tdl")
+    assert not [p for p in s.client.published if s.rel(p.uri) == "fixtures/broken.tdl"]
+    uri = s.write("tdl.toml", "exclude = []\n")
+    s.client.workspace_did_change_watched_files(lsp.DidChangeWatchedFilesParams(
+        changes=[lsp.FileEvent(uri=uri, type=lsp.FileChangeType.Changed)]))
+    broken = await s.published_for("fixtures/broken.tdl")
+    assert broken.diagnostics  # now part of the workspace, as for tdl check
+    uri = s.write("tdl.toml", 'exclude = ["fixtures"]\n')
+    s.client.workspace_did_change_watched_files(lsp.DidChangeWatchedFilesParams(
+        changes=[lsp.FileEvent(uri=uri, type=lsp.FileChangeType.Changed)]))
+    await s.diagnostics("fixtures/broken.tdl", until=lambda ds: ds == [])  # dropped: its diagnostics cleared
+
+
 async def test_completion_hover_signature_definition_in_code(start_session, project):
     s = await start_session(root=project)
     s.open("rover.tdl")
