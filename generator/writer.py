@@ -27,13 +27,20 @@ class WriteStats:
 def previous_files(out: Path) -> list[str]:
     """The files the last build into `out` generated (from its manifest), or [] if there is none."""
     try:
-        data = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        data = json.loads((out / MANIFEST).read_text(encoding="utf-8"), object_pairs_hook=_no_duplicates)
+    except (OSError, ValueError, RecursionError):  # a manifest with a key twice is not ours: no file is
         return []
     if not isinstance(data, dict):
         return []
     files = [f for key in ("files", "stale") if isinstance(data.get(key), list) for f in data[key]]
     return [f for f in files if isinstance(f, str) and _safe(f) and f != MANIFEST]
+
+
+def _no_duplicates(pairs: list) -> dict:
+    obj = dict(pairs)
+    if len(obj) != len(pairs):
+        raise ValueError("a key appears twice")
+    return obj
 
 
 def _safe(rel: str) -> bool:

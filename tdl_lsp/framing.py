@@ -170,10 +170,36 @@ def _reason(error: BaseException) -> str:
     return str(cause) or type(cause).__name__
 
 
+class DuplicateKey(ValueError):
+    """A JSON object with the same key twice."""
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict:
+    obj = dict(pairs)
+    if len(obj) != len(pairs):
+        seen: set[str] = set()
+        key = next(k for k, _ in pairs if k in seen or seen.add(k))
+        raise DuplicateKey(f"key {key!r} appears more than once in an object")
+    return obj
+
+
+def _peek_id(body: bytes):
+    """The id of a request whose body was refused, if it can be read at all (else null)."""
+    try:
+        msg_id = json.loads(body).get("id")
+    except (ValueError, AttributeError, RecursionError):
+        return None
+    return msg_id if isinstance(msg_id, (int, str)) and not isinstance(msg_id, bool) else None
+
+
 def handle_body(protocol, body: bytes) -> None:
     """Decode one message and hand it to pygls, answering what pygls would leave unanswered."""
     try:
-        data = json.loads(body)
+        data = json.loads(body, object_pairs_hook=_no_duplicates)
+    except DuplicateKey as e:  # which one would be meant? (JSON readers differ): refused, with its id
+        msg_id = _peek_id(body)
+        _send_error(protocol, msg_id, INVALID_REQUEST, f"Invalid Request: {e}")
+        return
     except (ValueError, RecursionError) as e:
         _send_error(protocol, None, PARSE_ERROR, f"Parse error: {e}")
         return

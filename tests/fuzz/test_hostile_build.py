@@ -80,3 +80,12 @@ def test_reindent_of_long_lines_is_what_the_full_tokenizer_gives(source, monkeyp
     assert any(len(ln) > pycode.LONG_LINE for ln in source.split("\n"))
     monkeypatch.setattr(pycode, "LONG_LINE", 10**9)
     assert fast == pycode._reindent.__wrapped__(source, pycode.INDENT)
+
+
+def test_a_manifest_with_a_key_twice_names_no_file(tmp_path):
+    from generator.writer import previous_files
+
+    (tmp_path / "tdl-build.json").write_text('{"files": ["a.txt"], "files": ["b.txt"]}')
+    assert previous_files(tmp_path) == []
+    (tmp_path / "tdl-build.json").write_text('{"files": ["a.txt"]}')
+    assert previous_files(tmp_path) == ["a.txt"]

@@ -79,8 +79,16 @@ MALFORMED = {
 }
 
 
+@pytest.fixture
+def bare_server():
+    s = RawServer()  # not even initialized: the framing comes first
+    yield s
+    s.kill()
+
+
 @pytest.mark.parametrize("data", list(MALFORMED.values()), ids=list(MALFORMED))
-def test_a_malformed_frame_ends_the_server_with_one_line(server, data):
+def test_a_malformed_frame_ends_the_server_with_one_line(bare_server, data):
+    server = bare_server
     server.send(data)
     code, err = server.finish()
     assert code == 2, err
@@ -142,3 +150,9 @@ def test_initialize_on_file_root_answers_quickly_and_indexes_nothing():
         assert s.response(1, timeout=20)["result"] == []
     finally:
         s.kill()
+
+
+def test_a_request_with_a_key_twice_is_refused(server):
+    server.send(frame(b'{"jsonrpc": "2.0", "id": 3, "method": "workspace/symbol", "params": {"query": "a", "query": 1}}'))
+    reply = server.response(3)
+    assert reply["error"]["code"] == -32600 and "'query' appears more than once" in reply["error"]["message"]
