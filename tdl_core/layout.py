@@ -265,15 +265,31 @@ _CODE_HEADER_RE = re.compile(
     r"|rosNode[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]*\([ \t]*\)[ \t]*:)[ \t\f\r]*(?:#[^\n]*)?")
 
 
-def skeleton(text: str, lines: list[Line]) -> tuple[str, list[Line], dict[int, int]]:
+# A simple action's header as the grammar's SA_LINE reads it, with its ':' (group 1).
+_ACTION_HEADER_RE = re.compile(
+    r"[ \t\f]*simpleAction[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]*\([ \t]*(?:[A-Za-z_][A-Za-z0-9_]*"
+    r"(?:[ \t]*,[ \t]*[A-Za-z_][A-Za-z0-9_]*)*(?:[ \t]*,)?[ \t]*)?\)[ \t]*(:)[ \t\f\r]*(?:#[^\n]*)?")
+CUT_MARK = "\x01"
+"""What `skeleton(..., cut_actions=True)` writes in place of the ':' of a simple action whose whole code
+block it blanked (the grammar's SA_SKIP: header and block in one token)."""
+
+
+def skeleton(text: str, lines: list[Line], cut_actions: bool = False
+             ) -> tuple[str, list[Line], dict[int, int], dict[int, tuple[int, int]]]:
     """`text` with every line of a code block but its last replaced by spaces, its lines with those
     marked blank, and {last code line: first code line} of each block so cut: the same length,
     offsets and line breaks, but the parser reads one code line per block instead of all of them (in
     a robot file most lines are Python). The model is unchanged: a code block is cut from the original
     text between its first code line (from the map) and its last, and the grammar never looks at the
-    lines in between; the last line, kept, ends the block's range and its elements'."""
+    lines in between; the last line, kept, ends the block's range and its elements'.
+
+    With `cut_actions` (the caller makes sure `text` holds no CUT_MARK), a well-formed simple action
+    loses its last code line too, and its header's ':' becomes CUT_MARK; the last map returned gives
+    {header line: (first, last code line)} of those."""
     blanked: list[int] = []
     first_of: dict[int, int] = {}
+    cut: dict[int, tuple[int, int]] = {}
+    marks: list[int] = []
     i, n = 0, len(lines)
     while i < n:
         ln = lines[i]
@@ -288,18 +304,27 @@ def skeleton(text: str, lines: list[Line]) -> tuple[str, list[Line], dict[int, i
             if not lines[i].blank:
                 run.append(lines[i].number)
             i += 1
-        if len(run) > 1:
+        action = _ACTION_HEADER_RE.match(text, ln.start, ln.end) if cut_actions and run else None
+        if action is not None and action.end() == ln.end:
+            blanked.extend(run)
+            marks.append(action.start(1))
+            cut[ln.number] = (run[0], run[-1])
+        elif len(run) > 1:
             blanked.extend(run[:-1])
             first_of[run[-1]] = run[0]
     if not blanked:
-        return text, lines, first_of
+        return text, lines, first_of, cut
     pieces, pos = [], 0
     new_lines = list(lines)
-    for k in blanked:
-        ln = lines[k]
-        pieces.append(text[pos:ln.start])
-        pieces.append(" " * (ln.end - ln.start))
-        pos = ln.end
-        new_lines[k] = Line(ln.number, ln.start, ln.end, 0, True, True)
+    edits = sorted([(lines[k].start, lines[k].end, k) for k in blanked] + [(at, at + 1, None) for at in marks])
+    for start, end, k in edits:
+        pieces.append(text[pos:start])
+        if k is None:
+            pieces.append(CUT_MARK)
+        else:
+            pieces.append(" " * (end - start))
+            ln = lines[k]
+            new_lines[k] = Line(ln.number, ln.start, ln.end, 0, True, True)
+        pos = end
     pieces.append(text[pos:])
-    return "".join(pieces), new_lines, first_of
+    return "".join(pieces), new_lines, first_of, cut

@@ -37,12 +37,13 @@ def _positioned(node) -> bool:
 _lock = threading.Lock()
 _SKELETON = True  # parse code blocks' last lines only (layout.skeleton); False for tests
 _FAST_REFS = True  # lex well-formed reference and header lines as one token each; False for tests
-_FAST_ONLY = frozenset({"REF_LINE", "SA_LINE", "COMPOSITE_LINE", "TASK_LINE"})  # never named in a message
+_FAST_ONLY = frozenset({"REF_LINE", "SA_LINE", "COMPOSITE_LINE", "TASK_LINE", "SA_SKIP"})  # never in a message
+_CUT_ALTERNATIVE = re.compile(r"^[ \t]*\| SA_SKIP\b.*$", re.M)
 _FAST_ALTERNATIVES = re.compile(r"^[ \t]*\| (?:REF_LINE|SA_LINE|COMPOSITE_LINE|TASK_LINE)\b.*$", re.M)
 
 
-def _parser() -> tuple[Lark, layout.TdlIndenter]:
-    return _build_parser(_FAST_REFS)
+def _parser(cut_actions: bool = False) -> tuple[Lark, layout.TdlIndenter]:
+    return _build_parser(_FAST_REFS, cut_actions and _FAST_REFS)
 
 
 _GRAMMAR_CACHE: str | bool = False
@@ -65,19 +66,23 @@ def enable_grammar_cache(folder: str | None = None) -> str | None:
         os.makedirs(folder, mode=0o700, exist_ok=True)
     except OSError:
         return None
-    _GRAMMAR_CACHE = os.path.join(folder, "tdl-grammar.lark-cache")
+    _GRAMMAR_CACHE = os.path.join(folder, "tdl-grammar")
     return _GRAMMAR_CACHE
 
 
-@lru_cache(maxsize=2)
-def _build_parser(fast_refs: bool) -> tuple[Lark, layout.TdlIndenter]:
+@lru_cache(maxsize=3)
+def _build_parser(fast_refs: bool, cut_actions: bool = False) -> tuple[Lark, layout.TdlIndenter]:
+    """The parser; `cut_actions`: with the SA_SKIP alternative, for the whole-file parse of a text that
+    layout.skeleton marked (no other text may be read with it: a user's \x01 is no code block)."""
     grammar = resources.files(__package__).joinpath("tdl.lark").read_text(encoding="utf-8")
     if not fast_refs:  # the grammar as it reads without the one-token lines
         grammar = _FAST_ALTERNATIVES.sub("", grammar)
+    if not cut_actions:
+        grammar = _CUT_ALTERNATIVE.sub("", grammar)
     post = layout.TdlIndenter()
+    cache = f"{_GRAMMAR_CACHE}-{'cut' if cut_actions else 'fast'}.lark-cache" if _GRAMMAR_CACHE and fast_refs else False
     lark = Lark(grammar, parser="lalr", lexer="contextual", postlex=post, start=START_SYMBOLS,
-                propagate_positions=_positioned, maybe_placeholders=True,
-                cache=_GRAMMAR_CACHE if fast_refs else False)
+                propagate_positions=_positioned, maybe_placeholders=True, cache=cache)
     return lark, post
 
 
@@ -187,9 +192,10 @@ def _token_failure(text: str, e: UnexpectedToken, post: layout.TdlIndenter) -> _
     return _Failure(start, end, f"unexpected {value!r}; expected {_expected(expected)}")
 
 
-def _parse_fragment(text: str, start: str, base: int = 0) -> tuple[Tree, list[layout.LayoutProblem]]:
+def _parse_fragment(text: str, start: str, base: int = 0,
+                    cut_actions: bool = False) -> tuple[Tree, list[layout.LayoutProblem]]:
     """Parse `text` from the start symbol `start`; its first line is at indentation width `base`."""
-    lark, post = _parser()
+    lark, post = _parser(cut_actions)
     text = text.rstrip()  # trailing blank lines must not open a block at the end of the input
     with _lock:
         post.base = base
@@ -226,6 +232,7 @@ class _Builder:
         self.text, self.lines = text, layout.split_lines(text)
         self.diagnostics: list[Diagnostic] = []
         self._first_code: dict[int, int] = {}  # last line -> first line of the blocks layout.skeleton cut
+        self._cut: dict[int, tuple[int, int]] = {}  # header line -> code lines of the actions it cut whole
         self.base = 0
 
     # ----- positions
@@ -264,16 +271,17 @@ class _Builder:
             # A file that parses as a whole parses the same with its code blocks' insides blanked:
             # those lines are code wherever they are (layout.skeleton), and the model takes a block's
             # text from the source. A file that does not is recovered from its real text.
-            text = self.text
+            text, cut = self.text, False
             if _SKELETON:
-                text, _, self._first_code = layout.skeleton(self.text, self.lines)
-            tree, problems = _parse_fragment(text, "start", base)
+                cut = _FAST_REFS and layout.CUT_MARK not in self.text
+                text, _, self._first_code, self._cut = layout.skeleton(self.text, self.lines, cut)
+            tree, problems = _parse_fragment(text, "start", base, cut)
             self._layout(problems)
             for item in tree.children:
                 self._item(item, robots, composites)
         except _Failure:
             self.diagnostics.clear()
-            self._first_code = {}  # the recovery reads the real text: every code line is there
+            self._first_code, self._cut = {}, {}  # the recovery reads the real text: every code line is there
             self._blank_stray_lines(base)
             for n, block in enumerate(layout.top_level(self.lines)):
                 if n > 0 and self.lines[block.first].indent != base:
@@ -531,9 +539,11 @@ class _Builder:
         actions: list[SimpleAction] = []
         nodes: list[RosNode] = []
         saved = self.base
+        tail_end: Position | None = None  # the end of the last member, when its tree does not know it
         for base, m in members:
             self.base = base
             kind = str(m.data)
+            tail_end = None
             if kind == "published_data":
                 for t in m.children[1:]:
                     published.append(self._topic(t))
@@ -550,10 +560,18 @@ class _Builder:
                 _unfold(m)
                 name_tok = m.children[1]
                 params = self._params(m.children[2])
-                code = self._code(m.children[3], "python")
+                whole_action = self.tree_range(m)
+                if len(m.children) > 3:
+                    code = self._code(m.children[3], "python")
+                else:  # SA_SKIP: layout.skeleton blanked the whole block; it says which lines it held
+                    first, last = self._cut[self._base_line - 1 + name_tok.line]
+                    code = self._code_lines(first, last, "python")
+                    # where the block's last CODE_LINE token would have ended the action
+                    end = Position(last, len(self.index.line_text(last).rstrip(" \t\f\r")))
+                    whole_action, tail_end = Range(whole_action.start, end), end
                 colon = self.text.find(":", self.base + m.children[2].meta.end_pos)  # the header's own ':'
                 header = self.index.range(self.base + m.meta.start_pos, colon + 1)
-                actions.append(SimpleAction(str(name_tok), params, code, self.tree_range(m),
+                actions.append(SimpleAction(str(name_tok), params, code, whole_action,
                                             self.tok_range(name_tok), header, name))
             elif kind == "custom_node":
                 name_tok = m.children[1]
@@ -571,6 +589,8 @@ class _Builder:
                                      node_name_range=self.tok_range(node)))
         self.base = saved
         rng = whole if whole is not None else self._block_range(block)
+        if whole is not None and tail_end is not None:  # the robot's tree ends where its last member's does
+            rng = Range(rng.start, tail_end)
         return Robot(name, self.file, rng, name_range, tuple(published), setup, tuple(actions), tuple(nodes))
 
     def _topic(self, t: Tree) -> PublishedTopic:
@@ -588,6 +608,9 @@ class _Builder:
         first = self._first_code.get(last) if self._first_code else None
         if first is None:
             first = self._base_line - 1 + lines[0].line
+        return self._code_lines(first, last, language)
+
+    def _code_lines(self, first: int, last: int, language: str) -> CodeBlock:
         start = self.index.line_starts[first]
         end = self.index.line_end(last)
         raw = self.text[start:end]  # the source, less any stray line blanked by the recovery
@@ -727,7 +750,8 @@ _REF_PIECE = re.compile(r"""[ \t]*(?:(?P<str>"(?:\\[^\n\r]|[^"\\\n\r])*"|'(?:\\[
 
 
 _HEAD_LINE = re.compile(r"([A-Za-z]+)[ \t]+([A-Za-z_][A-Za-z0-9_]*)[ \t]*\(([^)]*)\)")
-_HEAD_KEYWORDS = {"SA_LINE": "SIMPLEACTION", "COMPOSITE_LINE": "COMPOSITETASK", "TASK_LINE": "TASK"}
+_HEAD_KEYWORDS = {"SA_LINE": "SIMPLEACTION", "COMPOSITE_LINE": "COMPOSITETASK", "TASK_LINE": "TASK",
+                  "SA_SKIP": "SIMPLEACTION"}
 _PARAM_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 

@@ -136,3 +136,33 @@ def test_a_reference_read_both_ways():
     ref = fast.composite_tasks[0].tasks[0].actions[0]
     assert (ref.id, ref.sync, ref.after, ref.args, ref.positional) == ("x", 2, ("y", "z"), ('a"b', "-1.5", "3"),
                                                                        ("lat", "lng"))
+
+
+def _skeleton_both(text: str):
+    cut = parse_document("r.tdl", text)
+    tdl_parser._SKELETON = False
+    try:
+        whole = parse_document("r.tdl", text)
+    finally:
+        tdl_parser._SKELETON = True
+    return cut, whole
+
+
+def test_actions_cut_whole_by_the_skeleton_keep_their_ranges():
+    """layout.skeleton blanks a simple action's whole block (SA_SKIP): the action, its code and the
+    robot (whose last member it is, at the end of the file) keep the ranges a full parse gives."""
+    text = ("robot r:\n\tsimpleAction a(x):\n\t\tif x:\n\t\t\tprint(x)  \n\n# note\n\t\treturn 1\n"
+            "\tsimpleAction b():\n\t\tpass\t")
+    cut, whole = _skeleton_both(text)
+    assert cut.robots == whole.robots and cut.diagnostics == whole.diagnostics
+    a, b = cut.robots[0].simple_actions
+    assert (a.range.end.line, a.range.end.column) == (6, 10) and a.code.first_line == 2
+    assert cut.robots[0].range.end == b.range.end and (b.range.end.line, b.range.end.column) == (8, 6)
+
+
+def test_a_users_cut_mark_is_no_code_block():
+    """The mark the skeleton writes (\\x01 in place of the ':') typed by a user is a syntax error."""
+    text = "robot r:\n    simpleAction a()\x01\n        pass\n"
+    cut, whole = _skeleton_both(text)
+    assert cut.robots == whole.robots and cut.diagnostics == whole.diagnostics
+    assert [d.code for d in cut.diagnostics] == ["TDL001"]
