@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/fuzz.py --seconds 60            # each fuzz target for 60 s
     .venv/bin/python bench/fuzz.py --scale                 # the 5 MB and 200k-line inputs of issue 13
+    .venv/bin/python bench/fuzz.py --lsp valid             # tdl-lsp: didOpen of 5 MB, then keystrokes
 
 The fuzz targets are those of tests/fuzz/test_fuzz.py (tests/fuzz/targets.py): the core as `tdl check`
 runs it, the allocation instance reader, the language server's frame reader and request handling.
@@ -91,6 +92,7 @@ SCALE = {
     "200k duplicate parameters": lambda: hostile.many_parameters(200_000, distinct=False),
     "200k lines valid": lambda: hostile.valid_file(6_000, 10),
     "1000 robots x 1000 tasks": lambda: hostile.robots_and_tasks(1000),
+    "40k robots with setup:": lambda: hostile.robots_with_setup(40_000),
 }
 
 
@@ -122,14 +124,56 @@ def scale(names: list[str] | None, timeout: float) -> None:
                 print(f"{name:<32} failed: {r.stderr[-500:]}")
 
 
+def lsp(kind: str) -> None:
+    """didOpen of a 5 MB document in a real tdl-lsp (stdio) until its diagnostics, then keystrokes."""
+    import re
+    from fuzz.lsp_raw import RawServer
+
+    text = hostile.valid_file(7_400, 10) if kind == "valid" else hostile.error_in_every_robot(60_000)
+    uri = "file:///tmp/tdl-fuzz-big.tdl"
+    s = RawServer()
+    try:
+        s.initialize()
+
+        def published(version: int):
+            while True:
+                m = s.messages.get(timeout=900)
+                if m and m.get("method") == "textDocument/publishDiagnostics" and m["params"]["uri"] == uri \
+                        and m["params"].get("version") == version:
+                    return m
+        t = time.perf_counter()
+        s.notify("textDocument/didOpen", {"textDocument": {"uri": uri, "languageId": "tdl", "version": 1, "text": text}})
+        m = published(1)
+        print(f"lsp {kind:<6} {len(text) / 1e6:.1f} MB didOpen -> diagnostics {time.perf_counter() - t:6.2f} s "
+              f"({len(m['params']['diagnostics'])} diagnostics)")
+        times = []
+        for v in range(2, 7):
+            line = 100 + v * 1000
+            t = time.perf_counter()
+            s.notify("textDocument/didChange", {"textDocument": {"uri": uri, "version": v}, "contentChanges": [
+                {"range": {"start": {"line": line, "character": 8}, "end": {"line": line, "character": 8}},
+                 "text": "z"}]})
+            published(v)
+            times.append(time.perf_counter() - t)
+        hwm = re.search(r"VmHWM:\s*(\d+)", open(f"/proc/{s.proc.pid}/status").read()).group(1)
+        print(f"lsp {kind:<6} keystroke -> diagnostics: " + " ".join(f"{x * 1000:.0f}" for x in times)
+              + f" ms; server peak RSS {int(hwm) // 1024} MB")
+    finally:
+        s.kill()
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="per fuzz target (default 10)")
     ap.add_argument("--seed", type=int, default=13)
     ap.add_argument("--scale", action="store_true", help="measure the big inputs instead of fuzzing")
     ap.add_argument("--only", nargs="*", help="with --scale: only inputs whose name contains one of these")
+    ap.add_argument("--lsp", choices=["valid", "errors"], help="time tdl-lsp on a 5 MB document instead")
     ap.add_argument("--timeout", type=float, default=300.0, help="with --scale: per input (default 300 s)")
     args = ap.parse_args()
+    if args.lsp:
+        lsp(args.lsp)
+        return 0
     if args.scale:
         scale(args.only, args.timeout)
         return 0

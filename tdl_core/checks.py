@@ -305,6 +305,11 @@ def check_document(doc: Document) -> list[Diagnostic]:
 _SETUP_RE = re.compile(r"[ \t\f]*setup[ \t]*:[ \t]*(?:#.*)?\r?$")
 
 
+@lru_cache(maxsize=4)
+def _split_lines(text: str) -> list[str]:
+    return text.split("\n")
+
+
 def _second_setup(doc: Document, robot) -> list[Diagnostic]:
     """TDL101 for a second `setup:` of a robot: the model keeps one, so the other would be lost."""
     if robot.setup is None:
@@ -312,7 +317,7 @@ def _second_setup(doc: Document, robot) -> list[Diagnostic]:
     code: set[int] = set()  # lines inside code blocks: a `setup:` there is Python's business
     for b in robot.code_blocks():
         code.update(range(b.first_line, b.first_line + len(b.stripped)))
-    lines = doc.text.split("\n")
+    lines = _split_lines(doc.text)  # once per document, not once per robot (that was quadratic)
     headers = [n for n in range(robot.range.start.line, min(robot.range.end.line + 1, len(lines)))
                if n not in code and _SETUP_RE.match(lines[n])]
     out = []

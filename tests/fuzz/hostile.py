@@ -50,3 +50,8 @@ def valid_file(robots: int, actions: int = 10) -> str:
     for i in range(min(robots, 50)):
         out.append(f"    task t{i}():\n        a{i % actions}(x, y):\n")
     return "".join(out)
+
+
+def robots_with_setup(n: int) -> str:
+    """n robots with a setup: block each (the second-setup check split the whole text per robot)."""
+    return "".join(f"robot r{i}:\n    setup:\n        import math\n    simpleAction go():\n        pass\n" for i in range(n))
