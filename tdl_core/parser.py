@@ -686,67 +686,70 @@ class _Builder:
         def at(a: int, b: int) -> Range:
             return Range(Position(line, col + a), Position(line, col + b))
 
-        pieces = [(m.lastgroup, m.group(m.lastgroup), m.start(m.lastgroup), m.end(m.lastgroup))
-                  for m in _REF_PIECE.finditer(value)]
-        name, name_end = pieces[0][1], pieces[0][3]
+        # (text, start, end, kind): kind "s" string, "n" number, "w" name, or the punctuation itself
+        pieces = [(m.group(), m.start(), m.end()) for m in _REF_PIECE.finditer(value)]
+        kinds = [_PIECE_KIND.get(t[0], "w") for t, _, _ in pieces]
+        name, _, name_end = pieces[0]
         fields: dict = {}
         after, after_ranges, args, arg_ranges, positional, positional_ranges = [], [], [], [], [], []
         i, n = 2, len(pieces) - 2  # after the name and '(', before the closing ')' and ':'
         while i < n:
-            kind, text, a, b = pieces[i]
-            if kind == "name" and text == "id":  # id = "x"
-                _, s, sa, sb = pieces[i + 2]
-                fields["id"], fields["id_range"] = _unquote(s), at(sa, sb)
-                i += 3
-            elif kind == "name" and text == "sync":  # sync ( n )
-                fields["sync"] = int(pieces[i + 2][1])
-                fields["sync_range"] = at(a, pieces[i + 3][3])
-                i += 4
-            elif kind == "name" and text == "after":  # after ( "x" , ... )
-                i += 2
-                while pieces[i][1] != ")":
-                    if pieces[i][0] == "str":
-                        after.append(_unquote(pieces[i][1]))
-                        after_ranges.append(at(pieces[i][2], pieces[i][3]))
-                    i += 1
-                i += 1
-            elif kind == "name" and text == "args":  # args = value | args = ( value , ... )
-                i += 2
-                closing = pieces[i][1] == "("
-                while True:
-                    k, t, va, vb = pieces[i]
-                    if k in ("str", "num"):
-                        args.append(_unquote(t) if k == "str" else t)
-                        arg_ranges.append(at(va, vb))
-                        if not closing:
-                            i += 1
-                            break
-                    elif t == ")":
+            kind = kinds[i]
+            text, a, b = pieces[i]
+            if kind == "w":
+                if text == "id":  # id = "x"
+                    s, sa, sb = pieces[i + 2]
+                    fields["id"], fields["id_range"] = _unquote(s), at(sa, sb)
+                    i += 3
+                elif text == "sync":  # sync ( n )
+                    fields["sync"] = int(pieces[i + 2][0])
+                    fields["sync_range"] = at(a, pieces[i + 3][2])
+                    i += 4
+                elif text == "after":  # after ( "x" , ... )
+                    i += 2
+                    while kinds[i] != ")":
+                        if kinds[i] == "s":
+                            t, va, vb = pieces[i]
+                            after.append(_unquote(t))
+                            after_ranges.append(at(va, vb))
                         i += 1
-                        break
                     i += 1
-            elif kind in ("str", "num"):
-                args.append(_unquote(text) if kind == "str" else text)
+                elif text == "args":  # args = value | args = ( value , ... )
+                    i += 2
+                    if kinds[i] == "(":
+                        i += 1
+                        while kinds[i] != ")":
+                            if kinds[i] in "sn":
+                                t, va, vb = pieces[i]
+                                args.append(_unquote(t) if kinds[i] == "s" else t)
+                                arg_ranges.append(at(va, vb))
+                            i += 1
+                    else:
+                        t, va, vb = pieces[i]
+                        args.append(_unquote(t) if kinds[i] == "s" else t)
+                        arg_ranges.append(at(va, vb))
+                    i += 1
+                else:
+                    positional.append(text)
+                    positional_ranges.append(at(a, b))
+                    i += 1
+            elif kind in "sn":
+                args.append(_unquote(text) if kind == "s" else text)
                 arg_ranges.append(at(a, b))
-                i += 1
-            elif kind == "name":
-                positional.append(text)
-                positional_ranges.append(at(a, b))
                 i += 1
             else:  # ','
                 i += 1
-        close = pieces[-2][2]
-        open_ = pieces[1][2]
         return ActionRef(name, at(0, len(value)), at(0, name_end), after=tuple(after),
                          after_ranges=tuple(after_ranges), args=tuple(args), arg_ranges=tuple(arg_ranges),
                          positional=tuple(positional), positional_ranges=tuple(positional_ranges),
-                         args_range=at(open_, close + 1), **fields)
+                         args_range=at(pieces[1][1], pieces[-2][2]), **fields)
 
 
 # The pieces of a REF_LINE token (already known to be well formed): strings, numbers, names, punctuation.
-_REF_PIECE = re.compile(r"""[ \t]*(?:(?P<str>"(?:\\[^\n\r]|[^"\\\n\r])*"|'(?:\\[^\n\r]|[^'\\\n\r])*')"""
-                        r"|(?P<num>-?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+))|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
-                        r"|(?P<punct>[(),=:]))")
+_REF_PIECE = re.compile(r"""(?:"(?:\\[^\n\r]|[^"\\\n\r])*"|'(?:\\[^\n\r]|[^'\\\n\r])*')"""
+                        r"|-?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+)|[A-Za-z_][A-Za-z0-9_]*|[(),=:]")
+_PIECE_KIND = {'"': "s", "'": "s", "(": "(", ")": ")", ",": ",", "=": "=", ":": ":",
+               **{c: "n" for c in "-.0123456789"}}
 
 
 _HEAD_LINE = re.compile(r"([A-Za-z]+)[ \t]+([A-Za-z_][A-Za-z0-9_]*)[ \t]*\(([^)]*)\)")
