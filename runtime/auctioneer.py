@@ -275,8 +275,18 @@ class Auctioneer:
                     s["reason"] = reason
                 return
 
+    @staticmethod
+    def _close_steps(t: dict, now: float, outcome: str) -> None:
+        """Steps still open when their attempt ends (their own report may come later, or never:
+        a heartbeat told the end first) end with it."""
+        if t["attempts"]:
+            for s in t["attempts"][-1].get("steps", ()):
+                if s["end"] is None:
+                    s["end"], s["outcome"] = now, outcome
+
     def _task_completed(self, m: dict, c: dict, t: dict, now: float) -> None:
         t["status"] = "completed"
+        self._close_steps(t, now, "completed")
         if t["attempts"]:
             t["attempts"][-1].update(end=now, outcome="completed")
         if all(x["status"] == "completed" for x in c["tasks"]):
@@ -288,6 +298,7 @@ class Auctioneer:
         """The attempt of `t` ended without completing it: re-auction it (excluding the robot if it
         failed the task), or fail the composite task once the attempts are used up."""
         robot = t["robot"]
+        self._close_steps(t, now, outcome)
         if t["attempts"]:
             att = t["attempts"][-1]
             if att["end"] is None:
@@ -432,6 +443,8 @@ class Auctioneer:
                 if not todo:
                     continue
                 missing = [t for t in todo if not self._capable_anywhere(t, live, free_only=False)]
+                if missing and c["status"] == "queued" and now - c["submitted"] < 2 * self.t.heartbeat:
+                    continue  # a capable robot's first heartbeat may still be on its way
                 if missing:
                     t = missing[0]
                     acts = ", ".join(dict.fromkeys(f"{s['name']}/{len(s.get('args', ()))}" for s in t["steps"]))

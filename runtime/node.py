@@ -74,7 +74,12 @@ class TaskAllocationNode:
         self.lock = threading.RLock()
         self.context: Context = module.tdl
         self.runner = ActionRunner(module)
-        p = node.declare_parameter
+        from rcl_interfaces.msg import ParameterDescriptor
+
+        def p(name: str, default):
+            # dynamic typing: `lost_timeout: 2` (an integer) is as good as 2.0
+            return node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True))
+
         t = Timings(
             heartbeat=float(p("heartbeat_period", 0.25).value),
             lost=float(p("lost_timeout", 1.5).value),

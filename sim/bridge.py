@@ -1,0 +1,208 @@
+"""The bridge: one rclpy node that owns the world and its clock.
+
+    python -m sim.bridge --world WORLD.json [--speed X] [--seed N] [--gui] [--record DIR]
+
+One single-threaded loop: read the cmd_vel that arrived, step the physics one control period
+(CONTROL_DT of sim time), publish /clock, then every robot's `odom` (nav_msgs/Odometry, field frame)
+and, less often, its `fix` (sensor_msgs/NavSatFix) and the ball. Physics is never stepped from a
+ROS timer: the loop runs as fast as the machine allows, or paced to `--speed` × real time.
+Per robot, in its namespace: subscribes `cmd_vel` (geometry_msgs/Twist), publishes `odom`, `fix`.
+World-wide: `/clock` (rosgraph_msgs/Clock, reliable, depth 1), `/sim/ball` (nav_msgs/Odometry),
+`/sim/goals` (geometry_msgs/PoseArray, latched). SIGINT/SIGTERM end it cleanly; it prints its
+real-time factor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+from .world import field_to_geo
+
+CONTROL_DT = 0.02  # sim seconds per loop: /clock and odom at 50 Hz
+ODOM_EVERY = 2  # odom every 2 loops (25 Hz: the examples' control loops run at 20 Hz)
+FIX_EVERY = 10  # NavSatFix and ball every 10 loops (5 Hz)
+RECORD_EVERY = 10  # trails every 0.2 s
+
+
+@contextmanager
+def quiet_fds():
+    """PyBullet prints from C on connect: silence the file descriptors, not sys.stdout."""
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, null):
+            os.close(fd)
+
+
+def make_client(gui: bool):
+    import pybullet as pb
+    from pybullet_utils.bullet_client import BulletClient
+
+    with quiet_fds():
+        return BulletClient(connection_mode=pb.GUI if gui else pb.DIRECT)
+
+
+def quaternion(yaw: float):
+    return 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)
+
+
+class Bridge:
+    def __init__(self, world, node) -> None:
+        from geometry_msgs.msg import Pose, PoseArray, Twist
+        from nav_msgs.msg import Odometry
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import NavSatFix
+
+        self.world, self.node = world, node
+        self.Odometry, self.NavSatFix, self.Clock = Odometry, NavSatFix, Clock
+        reliable1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.clock = node.create_publisher(Clock, "/clock", reliable1)
+        self.ball = node.create_publisher(Odometry, "/sim/ball", 10)
+        goals = node.create_publisher(PoseArray, "/sim/goals", latched)
+        self.odom, self.fix = {}, {}
+        for name in world.bodies:
+            self.odom[name] = node.create_publisher(Odometry, f"/{name}/odom", 10)
+            self.fix[name] = node.create_publisher(NavSatFix, f"/{name}/fix", 10)
+            node.create_subscription(Twist, f"/{name}/cmd_vel", lambda m, n=name: self.on_cmd(n, m), 10)
+        arr = PoseArray()
+        arr.header.frame_id = "field"
+        for g in world.goals:
+            pose = Pose()
+            pose.position.x, pose.position.y = g["x"], g["y"]
+            arr.poses.append(pose)
+        goals.publish(arr)
+
+    received = 0
+
+    def on_cmd(self, name: str, m) -> None:
+        self.received += 1
+        self.world.command(name, m.linear.x, m.linear.y, m.angular.z)
+
+    def stamp(self, msg) -> None:
+        t = self.world.time
+        msg.sec, msg.nanosec = int(t), int(round((t - int(t)) * 1e9)) % 1_000_000_000
+
+    def publish(self, loop: int) -> None:
+        w = self.world
+        clock = self.Clock()
+        self.stamp(clock.clock)
+        self.clock.publish(clock)
+        for name, body in w.bodies.items():
+            if loop % ODOM_EVERY:
+                continue
+            x, y, yaw = w.pose(name)
+            o = self.Odometry()
+            self.stamp(o.header.stamp)
+            o.header.frame_id, o.child_frame_id = "field", f"{name}/base_link"
+            o.pose.pose.position.x, o.pose.pose.position.y = x, y
+            qx, qy, qz, qw = quaternion(yaw)
+            o.pose.pose.orientation.z, o.pose.pose.orientation.w = qz, qw
+            o.twist.twist.linear.x, o.twist.twist.linear.y = body.velocity[0], body.velocity[1]
+            o.twist.twist.angular.z = body.velocity[2]
+            self.odom[name].publish(o)
+            if loop % FIX_EVERY == 0:
+
+                f = self.NavSatFix()
+                self.stamp(f.header.stamp)
+                f.header.frame_id = f"{name}/base_link"
+                f.latitude, f.longitude = field_to_geo(x, y)
+                self.fix[name].publish(f)
+        if loop % FIX_EVERY == 0:
+            bx, by, vx, vy = w.ball_state()
+            b = self.Odometry()
+            self.stamp(b.header.stamp)
+            b.header.frame_id, b.child_frame_id = "field", "ball"
+            b.pose.pose.position.x, b.pose.pose.position.y = bx, by
+            b.twist.twist.linear.x, b.twist.twist.linear.y = vx, vy
+            self.ball.publish(b)
+
+
+def write_record(world, folder: Path) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, b in world.bodies.items():
+        with open(folder / f"trajectory_{name}.csv", "w") as f:
+            f.write("t,x,y,yaw\n")
+            for t, x, y, yaw in b.trail:
+                f.write(f"{t:.3f},{x:.4f},{y:.4f},{yaw:.4f}\n")
+    with open(folder / "trajectory_ball.csv", "w") as f:
+        f.write("t,x,y\n")
+        for t, x, y in world.ball_trail:
+            f.write(f"{t:.3f},{x:.4f},{y:.4f}\n")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m sim.bridge", description=__doc__.split("\n")[0])
+    ap.add_argument("--world", required=True, help="JSON: {\"robots\": {name: {\"kind\", \"start\": [x, y, yaw]}}}")
+    ap.add_argument("--speed", type=float, default=0.0, help="pace to this many times real time (0: as fast as possible)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--gui", action="store_true")
+    ap.add_argument("--record", type=Path, default=None, help="write trajectories (CSV) here at the end")
+    ap.add_argument("--duration", type=float, default=0.0, help="stop after this many sim seconds (0: never)")
+    args = ap.parse_args(argv)
+    config = json.loads(Path(args.world).read_text())
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from .world import World
+
+    stop = {"now": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
+    signal.signal(signal.SIGINT, lambda *_: stop.update(now=True))
+    world = World(make_client(args.gui), config.get("robots", {}), seed=args.seed)
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("tdl_sim")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    bridge = Bridge(world, node)
+    print(f"[sim] world of {len(world.bodies)} robot(s): {', '.join(world.bodies)}; "
+          f"speed {'max' if args.speed <= 0 else args.speed}", flush=True)
+    start, loop = time.monotonic(), 0
+    try:
+        while not stop["now"] and (args.duration <= 0 or world.time < args.duration):
+            for _ in range(2 * len(world.bodies) + 2):  # deliver what arrived, never wait
+                before = bridge.received
+                executor.spin_once(timeout_sec=0)
+                if bridge.received == before:
+                    break
+            world.step(CONTROL_DT)
+            loop += 1
+            bridge.publish(loop)
+            if args.record is not None and loop % RECORD_EVERY == 0:
+                world.record()
+            if args.speed > 0:
+                ahead = world.time / args.speed - (time.monotonic() - start)
+                if ahead > 0:
+                    time.sleep(ahead)
+    finally:
+        wall = time.monotonic() - start
+        print(f"[sim] {world.time:.1f} s of sim time in {wall:.1f} s: real-time factor "
+              f"{world.time / max(wall, 1e-9):.1f}", flush=True)
+        if args.record is not None:
+            write_record(world, args.record)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

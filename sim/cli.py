@@ -1,0 +1,354 @@
+"""`tdl sim PROJECT [--mission FILE] [--gui] [--speed X] [--seed N] [--record DIR] [--timeout S]`.
+
+Checks and builds the project (`tdl build`), starts the world and its bridge (`python -m
+sim.bridge`, one process), starts every robot with `tdl launch BUILD --sim-time` (each robot's
+generated launch description, its own processes), and with `--mission` submits the mission and
+prints a timeline in sim time: assignments with their costs, action starts and ends per robot,
+re-allocations, robot positions every few seconds. Exit status 0 when the mission completed, 1 when
+it failed, could not be served or the (sim) time ran out, 2 for a bad command line or mission file.
+Every process it started ends on exit, error or Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+from .kinds import DEFAULT_KIND, KINDS
+
+POSITIONS_EVERY = 5.0  # sim seconds between the timeline's position lines
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("project", metavar="PROJECT", help="the project folder (robot and task .tdl files)")
+    p.add_argument("--mission", metavar="FILE", help="a mission to run (JSON or YAML, as `tdl mission submit`)")
+    p.add_argument("--world", metavar="FILE", help="robot kinds and start poses (default: PROJECT/sim.json)")
+    p.add_argument("--build", metavar="DIR", help="where to build (default: build/sim-<project>)")
+    p.add_argument("--gui", action="store_true", help="open PyBullet's window")
+    p.add_argument("--speed", type=float, default=5.0, metavar="X",
+                   help="sim time per real second, at most (default 5; 0: as fast as the machine goes)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the world (default 0)")
+    p.add_argument("--record", metavar="DIR", help="write the timeline (JSON lines) and trajectories (CSV) here")
+    p.add_argument("--robots", nargs="+", metavar="ROBOT", help="simulate only these robots of the project")
+    p.add_argument("--timeout", type=float, default=300.0, metavar="S",
+                   help="give up after S seconds of sim time (default 300)")
+
+
+def world_config(project: Path, world_file: str | None, robots: list[str]) -> dict:
+    path = Path(world_file) if world_file else project / "sim.json"
+    config = json.loads(path.read_text()) if path.exists() else {"robots": {}}
+    out = {}
+    for i, name in enumerate(sorted(robots)):
+        spec = dict(config.get("robots", {}).get(name, {}))
+        spec.setdefault("kind", name if name in KINDS else DEFAULT_KIND)
+        if spec["kind"] not in KINDS:
+            raise SystemExit(f"tdl sim: {path}: robot {name}: unknown kind {spec['kind']!r} "
+                             f"(kinds: {', '.join(sorted(KINDS))})")
+        spec.setdefault("start", [-8.0 + 1.5 * (i % 10), -5.5 + 1.2 * (i // 10), 0.0])
+        out[name] = spec
+    return {"robots": out}
+
+
+class Processes:
+    """Children in their own process groups, output prefixed; all stopped on exit."""
+
+    def __init__(self) -> None:
+        self.children: list[tuple[str, subprocess.Popen]] = []
+        self.lock = threading.Lock()
+        self.log = None
+
+    def start(self, label: str, cmd: list[str], env: dict, echo) -> subprocess.Popen:
+        child = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                 stdin=subprocess.DEVNULL, start_new_session=True, bufsize=1, errors="replace")
+        self.children.append((label, child))
+
+        def pump() -> None:
+            for line in child.stdout:
+                echo(label, line.rstrip("\n"))
+
+        threading.Thread(target=pump, daemon=True).start()
+        return child
+
+    def stop(self) -> None:
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            alive = [c for _, c in reversed(self.children) if c.poll() is None]
+            for c in alive:
+                try:
+                    os.killpg(c.pid, sig)
+                except OSError:
+                    pass
+            end = time.monotonic() + 10.0
+            while time.monotonic() < end and any(c.poll() is None for c in alive):
+                time.sleep(0.05)
+
+
+def run(args) -> int:
+    from runtime import protocol as P
+    from tdl_cli.mission import MissionFileError, load_tasks, make_submit, read_mission_file, settled
+
+    project = Path(args.project).resolve()
+    build = Path(args.build or Path("build") / f"sim-{project.name}").resolve()
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parents[1]), env.get("PYTHONPATH", "")])
+    tdl = [sys.executable, "-m", "tdl_cli.main"]
+    r = subprocess.run([*tdl, "build", str(project), "-o", str(build)], env=env)
+    if r.returncode != 0:
+        return r.returncode
+    manifest = json.loads((build / "tdl-build.json").read_text())
+    robots = [r["name"] for r in manifest["robots"]]
+    if args.robots:
+        unknown = sorted(set(args.robots) - set(robots))
+        if unknown:
+            print(f"tdl sim: no robot {unknown[0]!r} in {project} (robots: {', '.join(robots)})", file=sys.stderr)
+            return 2
+        robots = [r for r in robots if r in args.robots]
+    submit = None
+    if args.mission:
+        try:
+            submit = make_submit(read_mission_file(Path(args.mission)), load_tasks(build), args.mission,
+                                 f"sim-{int(time.time())}")
+        except MissionFileError as e:
+            print(f"tdl sim: {e}", file=sys.stderr)
+            return 2
+    r = subprocess.run([*tdl, "launch", str(build), "--dry-run"], env=env, stdout=subprocess.DEVNULL)
+    if r.returncode != 0:
+        return r.returncode
+    world = world_config(project, args.world, robots)
+    (build / "sim").mkdir(exist_ok=True)
+    world_path = build / "sim" / "world.json"
+    world_path.write_text(json.dumps(world, indent=2))
+
+    record = Path(args.record).resolve() if args.record else None
+    timeline = None
+    if record is not None:
+        record.mkdir(parents=True, exist_ok=True)
+        timeline = open(record / "timeline.jsonl", "w")
+    out_lock = threading.Lock()
+    quiet_labels = {"robots"}
+
+    def echo(label: str, line: str) -> None:
+        if label in quiet_labels and not any(k in line for k in ("ERROR", "Traceback", "Error", "skipping")):
+            return
+        with out_lock:
+            print(f"[{label}] {line}", flush=True)
+
+    speed = args.speed
+    beat = 0.25 * max(1.0, speed / 2.0) if speed > 0 else 1.0
+    # heartbeats (and the time a silent robot is lost) scale with the speed: at 5x real time a
+    # robot process starved of the CPU for a second must not be declared lost
+    params = [f"heartbeat_period:={beat:.3f}", f"lost_timeout:={10 * beat:.3f}", f"election_delay:={3 * beat:.3f}",
+              f"bid_window:={max(0.2, 0.2 * speed / 2):.3f}", f"ack_timeout:={4 * beat:.3f}"]
+    procs = Processes()
+    client = None
+    try:
+        bridge = [sys.executable, "-m", "sim.bridge", "--world", str(world_path), "--speed", str(speed),
+                  "--seed", str(args.seed)]
+        if args.gui:
+            bridge.append("--gui")
+        if record is not None:
+            bridge += ["--record", str(record)]
+        procs.start("sim", bridge, env, echo)
+        launch = [*tdl, "launch", str(build), *robots, "--sim-time", "--no-build"]
+        for p in params:
+            launch += ["-p", p]
+        procs.start("robots", launch, env, echo)
+        client = SimClient()
+        # every robot idle and placed (its gps node's lat/lng reached its bids): the first auction
+        # then sees where everyone is, and the same seed gives the same assignments
+        ok = client.wait(lambda: client.sim_time() > 0 and len(client.placed()) == len(robots), 120.0)
+        if not ok:
+            print(f"tdl sim: the robots did not come up (idle: {', '.join(sorted(client.idle())) or 'none'}; "
+                  f"with a position: {', '.join(sorted(client.placed())) or 'none'})",
+                  file=sys.stderr)
+            return 1
+        say(out_lock, timeline, client.sim_time(), f"{len(robots)} robots ready: " +
+            ", ".join(f"{n} ({world['robots'][n]['kind']})" for n in sorted(robots)))
+        if submit is None:
+            say(out_lock, timeline, client.sim_time(), "no mission: running until Ctrl-C or --timeout")
+            client.wait(lambda: client.sim_time() > args.timeout, 10 * args.timeout / max(speed, 1.0) + 60)
+            return 0
+        mid = submit["mission"]
+        client.send(submit)
+        start = client.sim_time()
+        printer = TimelinePrinter(client, out_lock, timeline)
+        next_positions = start
+        while True:
+            client.spin(0.05)
+            m = client.mission(mid)
+            now = client.sim_time()
+            if m is not None:
+                printer.mission(m)
+                if settled(m):
+                    break
+            if now >= next_positions:
+                next_positions = now + POSITIONS_EVERY
+                printer.positions()
+            if now - start > args.timeout:
+                say(out_lock, timeline, now, f"timed out after {args.timeout:g} s of sim time")
+                _reasons(out_lock, timeline, now, m)
+                return 1
+            if any(c.poll() is not None for _, c in procs.children):
+                say(out_lock, timeline, now, "a simulation process ended unexpectedly")
+                return 1
+        printer.positions()
+        ok = m["status"] == "completed"
+        say(out_lock, timeline, client.sim_time(), f"mission {mid}: {m['status'] if ok else 'not completed'} "
+            f"in {client.sim_time() - start:.1f} s of sim time")
+        _reasons(out_lock, timeline, client.sim_time(), m)
+        return 0 if ok else 1
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        if client is not None:
+            client.close()
+        procs.stop()
+        if timeline is not None:
+            timeline.close()
+        if record is not None:
+            _plot(record, submit)
+
+
+def _plot(record: Path, submit: dict | None) -> None:
+    from .plot import plot
+    from .world import geo_to_field
+
+    tasks = []
+    for e in (submit or {}).get("composite_tasks", ()):
+        if e.get("lat") is not None and e.get("lng") is not None:
+            tasks.append((e["id"], *geo_to_field(e["lat"], e["lng"])))
+    try:
+        path = plot(record, tasks, record / "field.png")
+        print(f"tdl sim: recorded {record}/ (timeline.jsonl, trajectory_*.csv, {path.name})", flush=True)
+    except OSError as e:
+        print(f"tdl sim: could not plot the field: {e}", file=sys.stderr)
+
+
+def _reasons(lock, timeline, t: float, m: dict | None) -> None:
+    for c in (m or {}).get("composites", ()):
+        if c["status"] != "completed":
+            say(lock, timeline, t, f"  {c['id']} {c['name']}: {c['status']} ({c['reason']}: {c['detail']})")
+
+
+def say(lock, timeline, t: float, text: str, **data) -> None:
+    with lock:
+        print(f"[t={t:7.2f}s] {text}", flush=True)
+        if timeline is not None:
+            timeline.write(json.dumps({"t": round(t, 3), "event": text, **data}) + "\n")
+            timeline.flush()
+
+
+class TimelinePrinter:
+    def __init__(self, client, lock, timeline) -> None:
+        from tdl_cli.mission import Printer
+
+        outer = self
+
+        class _Out:
+            def write(self, text: str) -> None:
+                if text.strip():
+                    say(outer.lock, outer.timeline, outer.client.sim_time(), text.rstrip("\n"))
+
+            def flush(self) -> None:
+                pass
+
+        self.client, self.lock, self.timeline = client, lock, timeline
+        self.printer = Printer(_Out())
+
+    def mission(self, m: dict) -> None:
+        self.printer.mission(m)
+
+    def positions(self) -> None:
+        parts = []
+        for name, hb in sorted(self.client.robots.items()):
+            pose = hb.get("pose")
+            if pose:
+                parts.append(f"{name} ({pose['x']:.1f}, {pose['y']:.1f})")
+        if self.client.ball is not None:
+            parts.append(f"ball ({self.client.ball[0]:.2f}, {self.client.ball[1]:.2f})")
+        if parts:
+            say(self.lock, self.timeline, self.client.sim_time(), "positions: " + ", ".join(parts),
+                robots={n: hb.get("pose") for n, hb in self.client.robots.items()}, ball=self.client.ball)
+
+
+class SimClient:
+    """The timeline's view of the team: a node on sim time that listens to /tdl/* and submits."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.parameter import Parameter
+        from std_msgs.msg import String
+
+        from runtime import protocol as P
+        from runtime.node import TOPICS, _qos
+
+        self.P, self.rclpy, self.String = P, rclpy, String
+        rclpy.init()
+        self.node = rclpy.create_node(f"tdl_sim_client_{os.getpid()}",
+                                      parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        self.ledger = None
+        self.robots: dict[str, dict] = {}
+        latched, depth, _ = TOPICS[P.MISSIONS]
+        self.pub = self.node.create_publisher(String, P.MISSIONS, _qos(latched, depth))
+        for topic in (P.STATE, P.ROBOTS):
+            latched, _, sub_depth = TOPICS[topic]
+            self.node.create_subscription(String, topic, lambda m, t=topic: self._on(t, m.data), _qos(latched, sub_depth))
+        from nav_msgs.msg import Odometry
+
+        self.ball = None
+        self.node.create_subscription(Odometry, "/sim/ball", self._on_ball, 10)
+
+    def _on_ball(self, m) -> None:
+        self.ball = (m.pose.pose.position.x, m.pose.pose.position.y)
+
+    def _on(self, topic: str, text: str) -> None:
+        try:
+            msg = self.P.decode(text, topic)
+        except self.P.ProtocolError:
+            return
+        if topic == self.P.STATE:
+            if self.ledger is None or (msg["term"], msg["seq"]) > (self.ledger["term"], self.ledger["seq"]):
+                self.ledger = msg
+        else:
+            self.robots[msg["robot"]] = msg
+
+    def sim_time(self) -> float:
+        return self.node.get_clock().now().nanoseconds * 1e-9
+
+    def idle(self) -> set[str]:
+        return {n for n, hb in self.robots.items() if hb["state"] == "idle"}
+
+    def placed(self) -> set[str]:
+        return {n for n, hb in self.robots.items() if hb["state"] == "idle" and hb.get("position")}
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.rclpy.spin_once(self.node, timeout_sec=0.01)
+
+    def wait(self, cond, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.spin(0.05)
+            if cond():
+                return True
+        return False
+
+    def send(self, msg: dict) -> None:
+        self.pub.publish(self.String(data=json.dumps(msg)))
+
+    def mission(self, mid: str):
+        return None if self.ledger is None else self.ledger["missions"].get(mid)
+
+    def close(self) -> None:
+        try:
+            self.node.destroy_node()
+        finally:
+            self.rclpy.try_shutdown()

@@ -1,0 +1,134 @@
+"""The thesis's football scenario in the PyBullet simulation, end to end, headless, on sim time:
+`tdl sim examples/football --mission examples/football/mission.json --record DIR` as a user runs it.
+The drive models are tested without the engine; the world without ROS."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import random
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sim import drive
+from sim.kinds import KINDS
+
+REPO = Path(__file__).resolve().parents[2]
+FOOTBALL = REPO / "examples" / "football"
+TDL = [sys.executable, "-m", "tdl_cli.main"]
+
+
+def rclpy_problem() -> str | None:
+    r = subprocess.run([sys.executable, "-c", "import rclpy, pybullet, rosgraph_msgs.msg"], capture_output=True,
+                       text=True, timeout=60)
+    return None if r.returncode == 0 else (r.stderr.strip().splitlines() or ["?"])[-1]
+
+
+def run_sim(tmp_path: Path, project: Path = FOOTBALL, *extra: str, mission: Path = FOOTBALL / "mission.json",
+            timeout: float = 400) -> tuple[int, str, Path]:
+    problem = rclpy_problem()
+    if problem:
+        pytest.skip(f"the simulation needs rclpy and pybullet: {problem}")
+    record = tmp_path / "record"
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_DOMAIN_ID=str(random.randint(1, 101)))
+    if "--timeout" not in extra:
+        extra = (*extra, "--timeout", "240")
+    r = subprocess.run([*TDL, "sim", str(project), "--mission", str(mission), "--build",
+                        str(tmp_path / "build"), "--record", str(record), *extra],
+                       capture_output=True, text=True, env=env, timeout=timeout)
+    return r.returncode, r.stdout + r.stderr, record
+
+
+def events(record: Path) -> list[dict]:
+    return [json.loads(line) for line in (record / "timeline.jsonl").read_text().splitlines()]
+
+
+def assignments(record: Path) -> dict[str, str]:
+    out = {}
+    for e in events(record):
+        if e["event"].startswith("assigned "):
+            _, key, _, robot, *_ = e["event"].split()
+            out[key.split("/", 1)[1]] = robot
+    return out
+
+
+def last(record: Path, name: str) -> tuple[float, float]:
+    with open(record / f"trajectory_{name}.csv") as f:
+        rows = list(csv.DictReader(f))
+    return float(rows[-1]["x"]), float(rows[-1]["y"])
+
+
+@pytest.mark.slow
+def test_the_thesis_scenario_runs_end_to_end(tmp_path):
+    code, out, record = run_sim(tmp_path)
+    assert code == 0, out[-5000:]
+    got = assignments(record)
+    # the nearer capable team takes the penalty; the turtlebot, which cannot kick, keeps goal
+    assert got["penalty/defend_goal"] == "turtlebot" and got["penalty/shoot_ball"] == "pioneer3at", got
+    assert {got["show/spin_left"], got["show/spin_right"]} == {"youbot", "youbot_2"}
+    ev = events(record)
+    keeper = next(e["t"] for e in ev if "completed" in e["event"] and "defend_goal step 2 moveToGoal" in e["event"])
+    kick = next(e["t"] for e in ev if "started" in e["event"] and "kickBall" in e["event"])
+    assert kick >= keeper  # after("keeper_ready")
+    bx, by = last(record, "ball")
+    assert math.hypot(bx - 7.0, by) > 0.05, "the kick did not move the ball"
+    tx, ty = last(record, "turtlebot")
+    assert math.hypot(tx - 9.5, ty) < 0.5  # the keeper on its goal line
+    done = next(e["t"] for e in ev if "mission" in e["event"] and "completed in" in e["event"])
+    assert done < 120  # sim seconds
+    assert (record / "field.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "Traceback" not in out
+
+
+@pytest.mark.slow
+def test_a_team_that_cannot_be_staffed_is_reported_with_its_reason(tmp_path):
+    # without the robots that can kick, the build itself says why (TDL102, at the task's line) ...
+    project = tmp_path / "keeper_only"
+    shutil.copytree(FOOTBALL, project)
+    for name in ("pioneer3at", "youbot", "youbot_2"):
+        (project / f"{name}.tdl").unlink()
+    code, out, _ = run_sim(tmp_path, project)
+    assert code == 1 and "tasks.tdl:14:3: error: no robot implements simple action 'kickBall' [TDL102]" in out, out
+    # ... and with them built but not running, the runtime does, naming what is missing
+    code, out, record = run_sim(tmp_path, FOOTBALL, "--robots", "turtlebot", "--timeout", "30")
+    assert code == 1, out[-4000:]
+    assert "penalty Play_Ball: unallocatable (no_capable_robot: no live robot implements every action of " \
+           "sub-task 'shoot_ball' (goTo/2, moveToBall/0, kickBall/0))" in out, out[-4000:]
+    assert "show Entertain_Humans: queued (too_few_robots" in out, out[-4000:]  # two spinners, one robot
+
+
+def test_drive_models_honour_their_kind():
+    dd, holo, skid = KINDS["turtlebot"], KINDS["youbot"], KINDS["pioneer3at"]
+    assert drive.target(dd, 1.0, 0.5, 9.0) == (dd.max_speed, 0.0, dd.max_turn)  # no sideways, limits
+    vx, vy, _ = drive.target(holo, 1.0, 1.0, 0.0)
+    assert math.hypot(vx, vy) == pytest.approx(holo.max_speed) and vy > 0
+    assert drive.target(skid, 0.0, 0.0, 1.0)[2] == pytest.approx(skid.turn_slip)  # skid steering slips
+    v = (0.0, 0.0, 0.0)
+    for _ in range(10):  # 0.1 s at the turtlebot's 1 m/s² reaches 0.1 m/s, not the command
+        v = drive.step(dd, v, (0.26, 0.0, 0.0), 0.01)
+    assert v[0] == pytest.approx(0.1)
+    assert drive.to_body(*drive.to_world(0.3, 0.1, 1.0), 1.0) == pytest.approx((0.3, 0.1))
+
+
+def test_the_world_pushes_the_ball_and_is_deterministic():
+    pytest.importorskip("pybullet")
+    from sim.bridge import make_client
+    from sim.world import World
+
+    def run():
+        w = World(make_client(False), {"pioneer3at": {"kind": "pioneer3at", "start": [5.5, 0.0, 0.0]}})
+        for _ in range(150):
+            w.command("pioneer3at", 0.7, 0.0, 0.0)
+            w.step(0.02)
+        return w.ball_state()[:2], w.pose("pioneer3at")
+
+    (bx, by), pose = run()
+    assert bx > 7.5, "the robot drove into the ball and the ball moved"
+    assert run() == ((bx, by), pose)
