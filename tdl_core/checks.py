@@ -429,6 +429,42 @@ def check_composite(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:
     return check_composite_structure(ct) + check_composite_references(ws, ct)
 
 
+SUGGEST_POOL = 300
+"""A "did you mean" compares a word with at most this many candidates (those nearest in length)."""
+SUGGEST_BUDGET = 300_000
+"""Comparisons one Suggester may make in all (about 0.7 s); then words get no suggestion."""
+
+
+class Suggester:
+    """difflib's close matches for "did you mean", bounded so that a file full of unknown names stays
+    linear: each word is looked up once (memoized), against at most SUGGEST_POOL candidates nearest to
+    it in length, within a budget of comparisons; past the budget a word gets no suggestion. Below
+    SUGGEST_POOL candidates the result is exactly difflib.get_close_matches over all of them."""
+
+    def __init__(self, candidates, cutoff: float, budget: int = SUGGEST_BUDGET) -> None:
+        self.cutoff = cutoff
+        self.pool = sorted(set(candidates), key=lambda c: (len(c), c))
+        self.lengths = [len(c) for c in self.pool]
+        self.memo: dict[str, list[str]] = {}
+        self.left = budget
+
+    def __call__(self, word: str, n: int = 3) -> list[str]:
+        found = self.memo.get(word)
+        if found is not None:
+            return found
+        pool = self.pool
+        if len(pool) > SUGGEST_POOL:
+            import bisect
+            i = bisect.bisect_left(self.lengths, len(word))
+            lo = max(0, min(i - SUGGEST_POOL // 2, len(pool) - SUGGEST_POOL))
+            pool = pool[lo:lo + SUGGEST_POOL]
+        if len(pool) > self.left:
+            return []
+        self.left -= len(pool)
+        found = self.memo[word] = difflib.get_close_matches(word, pool, n=n, cutoff=self.cutoff)
+        return found
+
+
 def check_composite_structure(ct: CompositeTask) -> list[Diagnostic]:
     """TDL104/105/106/109/110: what a composite task says about itself; no robot is involved."""
     out: list[Diagnostic] = []
@@ -441,10 +477,13 @@ def check_composite_structure(ct: CompositeTask) -> list[Diagnostic]:
                                 ref.id_range, related=(Related(f, ids[ref.id].id_range, "first use"),)))
             else:
                 ids[ref.id] = ref
+    suggest = None
     for _, ref in ct.refs():
         for after, rng in zip(ref.after, ref.after_ranges):
             if after not in ids:
-                close = difflib.get_close_matches(after, list(ids), n=3, cutoff=0.5)
+                if suggest is None:  # a budget in proportion to the composite task: linear in all
+                    suggest = Suggester(ids, 0.5, budget=max(20_000, 20 * len(ids)))
+                close = suggest(after)
                 hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
                 out.append(diag("TDL104", f"after({after!r}) names no id in composite task {ct.name!r}{hint}",
                                 f, rng, data={"suggestions": close}))
@@ -464,12 +503,10 @@ def check_composite_references(ws: "Workspace", ct: CompositeTask) -> list[Diagn
     """TDL102/103/107/108: whether the robots of the workspace can perform the composite task."""
     out: list[Diagnostic] = []
     f = ct.file
-    names = None
     for task, ref in ct.refs():
         impls = ws.implementations(ref.name)
         if not impls:
-            names = ws.action_names() if names is None else names
-            close = difflib.get_close_matches(ref.name, names, n=3, cutoff=0.6)
+            close = ws.close_action_names(ref.name)
             hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
             out.append(diag("TDL102", f"no robot implements simple action {ref.name!r}{hint}", f, ref.name_range,
                             data={"name": ref.name, "suggestions": close,

@@ -269,6 +269,14 @@ class Workspace:
                 cache[key] = [r for r in self._index.robots if r.name in names]
         return cache[key]
 
+    def close_action_names(self, name: str) -> list[str]:
+        """Action names like `name` ("did you mean"), bounded per version (checks.Suggester)."""
+        index = self._index
+        suggest = index.__dict__.get("suggester")
+        if suggest is None:
+            suggest = index.suggester = checks.Suggester(index.action_names, 0.6)
+        return suggest(name)
+
     def implements(self, action: str, arity: int) -> bool:
         """Whether some robot implements simple action `action` taking `arity` arguments."""
         return (action, arity) in self._index.capability

@@ -162,3 +162,25 @@ def test_an_unreadable_subfolder_is_a_tdl000(tmp_path, monkeypatch):
     ws, errors = load_workspace([str(tmp_path)])
     assert len(ws.files) == 1
     assert [(e.path, e.message) for e in errors] == [(str(tmp_path / "locked"), "cannot read folder: Permission denied")]
+
+
+def test_did_you_mean_is_difflib_on_small_pools_and_bounded_on_big_ones():
+    import difflib
+
+    from tdl_core.checks import SUGGEST_POOL, Suggester
+
+    names = ["goTo", "goto_", "kickBall", "kick", "jump", "takeOff", "land"]
+    s = Suggester(names, 0.6)
+    for word in ["goTO", "kickbal", "lnd", "zzz", "take_off"]:
+        assert s(word) == difflib.get_close_matches(word, sorted(names), n=3, cutoff=0.6)
+    big = Suggester([f"act{i}" for i in range(10_000)], 0.6, budget=10 * SUGGEST_POOL)
+    assert big("act5000x") and len([w for w in (f"w{i}" for i in range(50)) if big(w) is not None]) == 50
+    assert big.left >= 0
+
+
+def test_many_unknown_names_and_afters_are_each_reported():
+    robots = "".join(f"robot r{i}:\n    simpleAction act{i}():\n        pass\n" for i in range(3000))
+    tasks = "compositeTask C():\n" + "".join(f'    task t{i}():\n        nope{i}(id="i{i}", after("x{i}")):\n'
+                                             for i in range(3000))
+    found = diagnostics(robots + tasks)
+    assert sum(d.code == "TDL102" for d in found) == 3000 and sum(d.code == "TDL104" for d in found) == 3000
