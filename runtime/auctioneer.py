@@ -534,27 +534,29 @@ class Auctioneer:
                 if v is not None:
                     cost[i, k] = float(v)
         alloc = allocate(robots, comps, method=self.method, time_limit=0.2, cost_model=lambda rs, cs: cost)
-        for asg in alloc.assignments:
-            found = self._find(asg.task)
+        pairs = canonical_ties([(a.task, a.robot) for a in alloc.assignments], robots_names, keys, cost)
+        for key, robot in pairs:
+            bid = float(cost[robots_names.index(robot), keys.index(key)])
+            found = self._find(key)
             if found is None:
                 continue
             m, c, t = found
             self.ledger["epoch"] += 1
             epoch = self.ledger["epoch"]
-            t.update(status="awarded", robot=asg.robot, epoch=epoch, done=0, award_deadline=now + self.t.ack)
-            t["attempts"].append({"robot": asg.robot, "epoch": epoch, "cost": asg.cost, "awarded": now,
+            t.update(status="awarded", robot=robot, epoch=epoch, done=0, award_deadline=now + self.t.ack)
+            t["attempts"].append({"robot": robot, "epoch": epoch, "cost": bid, "awarded": now,
                                   "start": now, "end": None, "outcome": None, "reason": None, "steps": []})
             if c["status"] in ("queued", "unallocatable"):
                 c["status"] = "running"
             c["reason"], c["detail"] = None, None
             self.stats["awards"] += 1
             timeout = self.ledger["missions"][m["id"]].get("action_timeout")
-            fields = {"term": self.term, "auction": a["id"], "robot": asg.robot, "key": asg.task, "epoch": epoch,
+            fields = {"term": self.term, "auction": a["id"], "robot": robot, "key": key, "epoch": epoch,
                       "steps": t["steps"]}
             if timeout is not None:
                 fields["action_timeout"] = timeout
             self.outbox.append((P.AUCTION, P.encode("tdl.award", **fields)))
-            self._log("info", f"award {asg.task} -> {asg.robot} (cost {asg.cost:.1f}, epoch {epoch})")
+            self._log("info", f"award {key} -> {robot} (cost {bid:.1f}, epoch {epoch})")
         for u in alloc.unassigned:
             for ck, its in still:
                 if ck == u.composite_task:
@@ -562,6 +564,30 @@ class Auctioneer:
                     if f is not None and f[1]["status"] == "queued":
                         f[1]["reason"], f[1]["detail"] = u.reason.value, u.detail
         self.dirty = True
+
+
+def canonical_ties(pairs: list[tuple[str, str]], robots: list[str], keys: list[str], cost) -> list[tuple[str, str]]:
+    """Break ties the same way every time: two sub-tasks whose robots could swap at no extra cost
+    (the default costs are per composite task, so the sub-tasks of one always tie) go to the robots
+    in name order, in sub-task order. Otherwise bids that differ by a rounding error would decide.
+    `pairs`: (key, robot) assignments; `cost[robot index, key index]`."""
+    ri = {r: i for i, r in enumerate(robots)}
+    ki = {k: i for i, k in enumerate(keys)}
+    out = sorted(pairs, key=lambda kr: ki[kr[0]])
+    changed = True
+    while changed:
+        changed = False
+        for i in range(len(out)):
+            for j in range(i + 1, len(out)):
+                (ka, ra), (kb, rb) = out[i], out[j]
+                if ra <= rb:
+                    continue
+                now = cost[ri[ra], ki[ka]] + cost[ri[rb], ki[kb]]
+                swapped = cost[ri[rb], ki[ka]] + cost[ri[ra], ki[kb]]
+                if swapped <= now + 1e-6 * max(1.0, abs(now)):
+                    out[i], out[j] = (ka, rb), (kb, ra)
+                    changed = True
+    return out
 
 
 def entry_values(entry: dict) -> dict:

@@ -135,7 +135,8 @@ def run(args) -> int:
     quiet_labels = {"robots"}
 
     def echo(label: str, line: str) -> None:
-        if label in quiet_labels and not any(k in line for k in ("ERROR", "Traceback", "Error", "skipping")):
+        if label in quiet_labels and not any(k in line for k in ("ERROR", "Traceback", "Error", "skipping",
+                                                                   "[tdl launch]")):
             return
         with out_lock:
             print(f"[{label}] {line}", flush=True)
@@ -145,7 +146,7 @@ def run(args) -> int:
     # heartbeats (and the time a silent robot is lost) scale with the speed: at 5x real time a
     # robot process starved of the CPU for a second must not be declared lost
     params = [f"heartbeat_period:={beat:.3f}", f"lost_timeout:={10 * beat:.3f}", f"election_delay:={3 * beat:.3f}",
-              f"bid_window:={max(0.2, 0.2 * speed / 2):.3f}", f"ack_timeout:={4 * beat:.3f}"]
+              f"bid_window:={max(0.2, 0.2 * speed / 2):.3f}", f"ack_timeout:={8 * beat:.3f}"]
     procs = Processes()
     client = None
     try:

@@ -330,3 +330,18 @@ def test_a_mission_submitted_before_any_auctioneer_exists_is_served():
     assert bus.leaders() == []  # still listening before the election
     bus.run(30, stop=finished("m"))
     assert bus.mission("m")["status"] == "completed"
+
+
+def test_ties_go_to_robots_in_name_order_and_real_differences_are_kept():
+    import numpy as np
+
+    from runtime.auctioneer import canonical_ties
+
+    keys, robots = ["m/c/left", "m/c/right", "m/d/x"], ["a", "b", "c"]
+    cost = np.array([[5.0, 5.0, 1.0], [5.0 + 1e-9, 5.0, 9.0], [7.0, 2.0, 9.0]])
+    assert canonical_ties([("m/c/left", "b"), ("m/c/right", "a")], robots, keys, cost) == \
+        [("m/c/left", "a"), ("m/c/right", "b")]  # a tie (within rounding): name order
+    assert canonical_ties([("m/c/left", "a"), ("m/c/right", "c")], robots, keys, cost) == \
+        [("m/c/left", "a"), ("m/c/right", "c")]  # c is really cheaper on the right: kept
+    assert canonical_ties([("m/d/x", "a"), ("m/c/left", "b")], robots, keys, cost) == \
+        [("m/c/left", "b"), ("m/d/x", "a")]  # swapping would cost more

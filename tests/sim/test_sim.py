@@ -132,3 +132,50 @@ def test_the_world_pushes_the_ball_and_is_deterministic():
     (bx, by), pose = run()
     assert bx > 7.5, "the robot drove into the ball and the ball moved"
     assert run() == ((bx, by), pose)
+
+
+@pytest.mark.slow
+def test_a_robot_killed_mid_run_is_replaced_and_the_mission_completes(tmp_path):
+    import re
+    import signal
+    import threading
+
+    if rclpy_problem():
+        pytest.skip("the simulation needs rclpy and pybullet")
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_DOMAIN_ID=str(random.randint(1, 101)))
+    proc = subprocess.Popen([*TDL, "sim", str(FOOTBALL), "--mission", str(FOOTBALL / "mission.json"), "--build",
+                             str(tmp_path / "build"), "--timeout", "240"], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=env)
+    lines, pids, killed = [], {}, threading.Event()
+    timer = threading.Timer(400, proc.kill)
+    timer.start()
+    try:
+        for line in proc.stdout:
+            lines.append(line)
+            m = re.search(r"started (\w+)/task_allocation \(pid (\d+)\)", line)
+            if m:
+                pids[m.group(1)] = int(m.group(2))
+            if not killed.is_set() and "shoot_ball step 2 moveToBall on pioneer3at" in line and "started" in line:
+                os.kill(pids["pioneer3at"], signal.SIGKILL)  # the shooter dies on its way to the ball
+                killed.set()
+        code = proc.wait()
+    finally:
+        timer.cancel()
+    out = "".join(lines)
+    assert killed.is_set(), out[-4000:]
+    assert code == 0, out[-4000:]
+    assert re.search(r"re-allocating \S+/penalty/shoot_ball: lost on pioneer3at", out), out[-4000:]
+    assert re.search(r"assigned  \S+/penalty/shoot_ball -> youbot", out), out[-4000:]
+    assert re.search(r"completed \S+/penalty Play_Ball", out)
+
+
+@pytest.mark.slow
+def test_the_same_seed_gives_the_same_assignments(tmp_path):
+    runs = []
+    for k in range(2):
+        code, out, record = run_sim(tmp_path / str(k), FOOTBALL, "--seed", "7")
+        assert code == 0, out[-4000:]
+        runs.append((assignments(record), last(record, "turtlebot")))
+    assert runs[0][0] == runs[1][0]
+    assert math.dist(runs[0][1], runs[1][1]) < 0.3  # the keeper's final pose, within 0.3 m
