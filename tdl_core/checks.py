@@ -593,8 +593,8 @@ def _check_cycles(ct: CompositeTask) -> list[Diagnostic]:
                 path.pop()
                 continue
             if color.get(nxt) == 1:
-                cycle = path[path.index(nxt):]
-                members = [refs[j] for j in range(len(refs)) if find(j) in set(cycle)]
+                cycle = set(path[path.index(nxt):])
+                members = [refs[j] for j in range(len(refs)) if find(j) in cycle]
                 names = ", ".join(f"{m.name}" + (f'(id="{m.id}")' if m.id else "") + f" in task {task_of[id(m)]!r}"
                                   for m in members)
                 first = members[0]
