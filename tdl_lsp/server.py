@@ -40,9 +40,9 @@ DEBOUNCE_S = 0.004
 # types. What becomes cyclic garbage only after being frozen is reclaimed by a full collection when the
 # server has been idle for IDLE_GC_S, at most every FULL_GC_S.
 IDLE_GC_S = 2.0
-# jedi (Python completion in code blocks) takes about a second to load: it is loaded in a thread this
-# long after the first publish, so that neither start-up nor the first requests wait for it.
-WARM_UP_S = 0.5
+# jedi (Python completion in code blocks) takes about a second to load: it is loaded in a thread the
+# first time the server is idle (IDLE_GC_S without an edit) with robots indexed, so that neither
+# start-up nor typing competes with it (a code-block request before that loads it itself).
 FULL_GC_S = 30.0
 
 
@@ -74,6 +74,9 @@ class TdlServer(LanguageServer):
 
     def idle_gc(self) -> None:
         self._idle = None
+        if not self._warmed and self.state.ws.robots():  # idle, and robots with code to complete in
+            self._warmed = True  # load jedi (about a second) off the request path, once
+            threading.Thread(target=self._warm_up, name="tdl-python-warm-up", daemon=True).start()
         if time.monotonic() - self._last_full_gc > FULL_GC_S:
             gc.unfreeze()
             gc.collect()
@@ -98,10 +101,6 @@ class TdlServer(LanguageServer):
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
         self.settle()
-        if not self._warmed:  # load jedi (about a second) off the request path, once, when idle
-            self._warmed = True
-            asyncio.get_event_loop().call_later(WARM_UP_S, lambda: threading.Thread(
-                target=self._warm_up, name="tdl-python-warm-up", daemon=True).start())
 
     def _warm_up(self) -> None:
         try:
