@@ -225,8 +225,9 @@ def hover(state: ServerState, uri: str, pos: Position) -> lsp.Hover | None | boo
             head = n.description if n.type != "keyword" else n.name
             doc = n.docstring()
             parts.append(f"```python\n{head}\n```" + (f"\n\n{doc}" if doc else ""))
-    return lsp.Hover(contents=lsp.MarkupContent(kind=lsp.MarkupKind.Markdown if state.markdown_hover else
-                                                lsp.MarkupKind.PlainText, value="\n\n---\n\n".join(parts)))
+    from .features import _markup  # Markdown if the client renders it, else the same text without markup
+
+    return lsp.Hover(contents=_markup(state.markdown_hover, "\n\n".join(parts)))
 
 
 def signature_help(state: ServerState, uri: str, pos: Position) -> lsp.SignatureHelp | None | bool:
