@@ -115,7 +115,7 @@ async function main() {
     const expect = {
       'TDL: check': [['check', '/work/space'], ['$tdl']],
       'TDL: build': [['build', '/work/space', '-o', 'build'], ['$tdl']],
-      'TDL: simulate': [['sim', '/work/space'], []],
+      'TDL: simulate': [['sim', '/work/space'], ['$tdl']],  // no mission.json in /work/space
     };
     for (const [name, [args, matchers]] of Object.entries(expect)) {
       const t = byName[name];
