@@ -22,6 +22,7 @@ import ast
 import difflib
 import keyword
 import logging
+import re
 import threading
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -197,7 +198,7 @@ def completion(state: ServerState, uri: str, pos: Position, trigger: str | None 
     lines = state.lines(uri)
     items = []
     with _lock:
-        completions = _script(v).complete(line, col)
+        completions = _contract_members_completion(v, line, col)
         for i, c in enumerate(completions):
             typed = len(c.name) - len(c.complete)
             start = Position(pos.line, max(0, pos.column - typed))
@@ -207,6 +208,45 @@ def completion(state: ServerState, uri: str, pos: Position, trigger: str | None 
                 detail=c.description or c.type, sort_text=f"{1 if c.name.startswith('_') else 0}{i:05d}",
                 text_edit=lsp.TextEdit(range=rng, new_text=c.name)))
     return lsp.CompletionList(is_incomplete=False, items=items)
+
+
+_MEMBER_RE = re.compile(r"(?<![\w.])([A-Za-z_]\w*)\.(\w*)$")
+_member_cache: dict[tuple[str, str], list] = {}
+
+
+def _rebinds(source: str, name: str) -> bool:
+    """Whether the virtual module may bind `name` besides the contract's import (then what `name.`
+    completes to depends on the code, not on the stub). Textual, so it works on broken code too."""
+    body = source.split("\n", 1)[1] if "\n" in source else ""
+    n = re.escape(name)
+    return re.search(rf"\b{n}\s*(=(?!=)|:|\+=|-=)|\b(def|class|as|global|nonlocal|for)\s+{n}\b|import\b[^\n]*\b{n}\b"
+                     rf"|[(,]\s*\*{{0,2}}{n}\s*[,)=:]", body) is not None
+
+
+def _contract_members_completion(v: Virtual, line: int, col: int):
+    """jedi's completions at (line, col). After `tdl.`, `node.`, `logger.` (a contract name the code
+    does not rebind) they depend on the stub alone, so jedi's answer is kept and reused: the first
+    such completion costs what jedi costs, later ones nothing."""
+    text = v.source.split("\n")[line - 1][:col] if 0 < line <= v.source.count("\n") + 1 else ""
+    m = _MEMBER_RE.search(text)
+    if m is None or m.group(1) not in CONTRACT or _rebinds(v.source, m.group(1)):
+        return _script(v).complete(line, col)
+    key = (m.group(1), m.group(2))
+    cached = _member_cache.get(key)
+    if cached is None:
+        cached = [_Completion(c.name, c.complete, c.type, c.description) for c in _script(v).complete(line, col)]
+        if len(_member_cache) > 512:
+            _member_cache.clear()
+        _member_cache[key] = cached
+    return cached
+
+
+@dataclass(frozen=True)
+class _Completion:
+    name: str
+    complete: str
+    type: str
+    description: str
 
 
 def hover(state: ServerState, uri: str, pos: Position) -> lsp.Hover | None | bool:
