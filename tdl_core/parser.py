@@ -759,23 +759,27 @@ _PARAM_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 def _unfold(tree: Tree) -> Tree:
-    """A tree whose first child is a one-token header line (SA_LINE, COMPOSITE_LINE, TASK_LINE) gets
-    the children the same line has when read token by token: keyword, NAME, params (with the meta
-    the model reads); in place, and returned. Any other tree is returned as it is."""
-    head = tree.children[0] if tree.children else None
+    """A tree whose first child is a one-token header line (SA_LINE, COMPOSITE_LINE, TASK_LINE, SA_SKIP)
+    gets the children the same line has when read token by token: the keyword (here the line's own
+    token: nothing reads it), NAME, params (with the meta the model reads); in place, once, and
+    returned. Any other tree is returned as it is."""
+    children = tree.children
+    head = children[0] if children else None
     if not isinstance(head, Token) or head.type not in _HEAD_KEYWORDS:
         return tree
+    if len(children) > 1 and isinstance(children[1], Token) and children[1].type == "NAME":
+        return tree  # unfolded already
     m = _HEAD_LINE.match(head)
+    start, line, column = head.start_pos, head.line, head.column
 
-    def tok(kind: str, a: int, b: int) -> Token:
-        return Token(kind, head[a:b], head.start_pos + a, head.line, head.column + a,
-                     head.line, head.column + b, head.start_pos + b)
+    def tok(a: int, b: int) -> Token:
+        return Token("NAME", head[a:b], start + a, line, column + a, line, column + b, start + b)
 
-    names = [tok("NAME", m.start(3) + p.start(), m.start(3) + p.end()) for p in _PARAM_NAME.finditer(m.group(3))]
+    names = [tok(m.start(3) + p.start(), m.start(3) + p.end()) for p in _PARAM_NAME.finditer(m.group(3))]
     params = Tree("params", names)
-    params.meta.start_pos, params.meta.end_pos = head.start_pos + m.start(3) - 1, head.start_pos + m.end()
+    params.meta.start_pos, params.meta.end_pos = start + m.start(3) - 1, start + m.end()
     params.meta.empty = False
-    tree.children[:1] = [tok(_HEAD_KEYWORDS[head.type], 0, m.end(1)), tok("NAME", m.start(2), m.end(2)), params]
+    children[1:1] = [tok(m.start(2), m.end(2)), params]
     return tree
 
 
