@@ -294,6 +294,13 @@ async def run(args) -> dict:
     await timed("completion in a code block (tdl.)", lambda i: client.text_document_completion_async(
         lsp.CompletionParams(text_document=robot_id, position=code_cursor, context=lsp.CompletionContext(
             trigger_kind=lsp.CompletionTriggerKind.TriggerCharacter, trigger_character="."))))
+    robot.edit(dot, dot, "\n" + code_indent + "ma")  # a bare name: the whole module's scope, from jedi each time
+    await asyncio.wait_for(wait_for(robot.uri, robot.version), TIMEOUT)
+    name_cursor = robot.position(dot + 1 + len(code_indent) + 2)
+    await timed("completion in a code block (a name)", lambda i: client.text_document_completion_async(
+        lsp.CompletionParams(text_document=robot_id, position=name_cursor)))
+    robot.edit(dot, dot + 1 + len(code_indent) + 2, "")
+    await asyncio.wait_for(wait_for(robot.uri, robot.version), TIMEOUT)
     hover_at = robot.position(dot - 2)
     await timed("hover in a code block (tdl)", lambda i: client.text_document_hover_async(
         lsp.HoverParams(text_document=robot_id, position=hover_at)))

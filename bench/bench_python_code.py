@@ -74,6 +74,11 @@ def main(argv=None) -> int:
     print(f"robot {robot_file.name}: {text.count(chr(10))} lines; jedi warm-up {time.perf_counter() - t0:.2f} s")
     at = Position(line, len(indent) + 4)
     print("  completion after tdl. (jedi)        ", stats(timed(lambda: pc.completion(st, uri, at), args.n)))
+    name_text = text[:body] + indent + "ma\n" + text[body:]
+    st.set_text(uri, name_text)
+    name_at = Position(line, len(indent) + 2)
+    print("  completion of a name (jedi)         ", stats(timed(lambda: pc.completion(st, uri, name_at), args.n)))
+    st.set_text(uri, text)
     print("  hover on tdl                        ", stats(timed(lambda: pc.hover(st, uri, Position(line, len(indent) + 1)), args.n)))
     doc = st.ws.document(uri)
     robot = doc.robots[0]

@@ -223,6 +223,16 @@ def _rebinds(source: str, name: str) -> bool:
                      rf"|[(,]\s*\*{{0,2}}{n}\s*[,)=:]", body) is not None
 
 
+def _complete(v: Virtual, line: int, col: int):
+    """jedi's completions, without its flow analysis (which `if` branch can bind a name: it is most
+    of the time of a name completion, ~45 -> ~27 ms, and jedi skips it for references too)."""
+    script = _script(v)
+    state = getattr(script, "_inference_state", None)
+    if state is not None and hasattr(state, "flow_analysis_enabled"):
+        state.flow_analysis_enabled = False
+    return script.complete(line, col)
+
+
 def _contract_members_completion(v: Virtual, line: int, col: int):
     """jedi's completions at (line, col). After `tdl.`, `node.`, `logger.` (a contract name the code
     does not rebind) they depend on the stub alone, so jedi's answer is kept and reused: the first
@@ -230,11 +240,11 @@ def _contract_members_completion(v: Virtual, line: int, col: int):
     text = v.source.split("\n")[line - 1][:col] if 0 < line <= v.source.count("\n") + 1 else ""
     m = _MEMBER_RE.search(text)
     if m is None or m.group(1) not in CONTRACT or _rebinds(v.source, m.group(1)):
-        return _script(v).complete(line, col)
+        return _complete(v, line, col)
     key = (m.group(1), m.group(2))
     cached = _member_cache.get(key)
     if cached is None:
-        cached = [_Completion(c.name, c.complete, c.type, c.description) for c in _script(v).complete(line, col)]
+        cached = [_Completion(c.name, c.complete, c.type, c.description) for c in _complete(v, line, col)]
         if len(_member_cache) > 512:
             _member_cache.clear()
         _member_cache[key] = cached
