@@ -80,7 +80,10 @@ class Virtual:
 
 
 def _indent_unit(block: CodeBlock) -> str:
-    return "\t" if any(ln.startswith("\t") for ln in block.dedented.split("\n")) else "    "
+    return "\t" if block.dedented.startswith("\t") or "\n\t" in block.dedented else "    "
+
+
+_UNKNOWN = object()  # "which simple action a block belongs to" not given: looked up
 
 
 def _stub_name(name: str) -> bool:
@@ -394,12 +397,13 @@ def lint_source(source: str, kind: str) -> tuple[tuple[int, int, int, str, str, 
     return tuple(out)
 
 
-def lint_module(robot: Robot, block: CodeBlock) -> Virtual:
+def lint_module(robot: Robot, block: CodeBlock, action=_UNKNOWN) -> Virtual:
     """The module a block is linted in: the contract and the block alone (an action as a function
     with its parameters). What setup: and the other actions define is not in it: their names are
     known instead (`known_names`), so that typing in setup: or renaming an action re-lints nothing
     else, and a module is linted once per text of its own block (lint_source's cache)."""
-    action = next((a for a in robot.simple_actions if a.code is block), None)
+    if action is _UNKNOWN:
+        action = next((a for a in robot.simple_actions if a.code is block), None)
     kind = "setup" if block is robot.setup else "action" if action else "node"
     lines = [PREAMBLE.rstrip("\n")]
     shift = 0
@@ -459,12 +463,12 @@ def known_names(robot: Robot, kind: str) -> frozenset[str] | None:
     return None if names is None else names | actions
 
 
-def lint_block(file: str, robot: Robot, block: CodeBlock) -> list[Diagnostic]:
+def lint_block(file: str, robot: Robot, block: CodeBlock, action=_UNKNOWN) -> list[Diagnostic]:
     """TDL204 warnings of one Python block, at their `.tdl` positions (none if it has a syntax error:
-    TDL201 says what is wrong)."""
+    TDL201 says what is wrong). `action`: the simple action whose body it is, or None, if known."""
     if python_syntax_error(block.dedented) is not None:
         return []
-    v = lint_module(robot, block)
+    v = lint_module(robot, block, action)
     known = known_names(robot, v.kind)
     out = []
     for line0, col, end, message, name, arg in lint_source(v.source, v.kind):
@@ -493,9 +497,14 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
         return cached[1]
     out = []
     for robot in doc.robots:
-        for block in robot.code_blocks():
-            if block.language == "python":
-                out.extend(lint_block(doc.file, robot, block))
+        if robot.setup is not None:
+            out.extend(lint_block(doc.file, robot, robot.setup, None))
+        for a in robot.simple_actions:
+            if a.code is not None:
+                out.extend(lint_block(doc.file, robot, a.code, a))
+        for n in robot.ros_nodes:
+            if n.code is not None:
+                out.extend(lint_block(doc.file, robot, n.code, None))
     if len(_LINTED) > 64:
         _LINTED.clear()
     _LINTED[doc.file] = (doc, out)
