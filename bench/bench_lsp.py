@@ -505,7 +505,8 @@ def main(argv: list[str] | None = None) -> int:
         "keystroke_p95_ms": max(v["p95_ms"] for k, v in results["keystroke"].items() if "bursts" not in k),
         "keystroke_max_ms": max(v["max_ms"] for k, v in results["keystroke"].items() if "bursts" not in k),
         "completion_p95_ms": results["requests"]["completion"]["p95_ms"],
-        "code_completion_p95_ms": results["requests"]["completion in a code block (tdl.)"]["p95_ms"],
+        "code_completion_p95_ms": max(results["requests"][k]["p95_ms"] for k in
+                                      ("completion in a code block (tdl.)", "completion in a code block (a name)")),
         "initialize_first_diag_s": results["startup"]["initialize_to_first_diagnostics_s"],
     }
     results["targets"] = {k: {"value": v, "target": TARGETS[k], "met": v <= TARGETS[k]} for k, v in checks.items()}
