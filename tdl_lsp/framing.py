@@ -286,8 +286,11 @@ def start_tcp(server, host: str, port: int) -> None:
 
     async def connection(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         server.protocol.set_writer(writer)
-        await serve(stop_event, AsyncStreamReader(reader), server)
-        server.shutdown()
+        try:
+            await serve(stop_event, AsyncStreamReader(reader), server)
+        finally:
+            writer.close()  # the client sees the connection end (the server stops waiting for it)
+            server.shutdown()
 
     async def main() -> None:
         server._server = await asyncio.start_server(connection, host, port, limit=MAX_HEADER_LINE * 2)

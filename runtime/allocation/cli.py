@@ -42,6 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="default: most tasks served, then least distance (exact when it can be); "
         "thesis: the thesis's greedy auction; optimal: exact ILP within the time limit",
     )
+    parser.add_argument("-v", "--verbose", action="store_true", help="print the traceback of an internal error")
     parser.add_argument(
         "--time-limit",
         type=_positive_seconds,

@@ -156,3 +156,40 @@ def test_a_request_with_a_key_twice_is_refused(server):
     server.send(frame(b'{"jsonrpc": "2.0", "id": 3, "method": "workspace/symbol", "params": {"query": "a", "query": 1}}'))
     reply = server.response(3)
     assert reply["error"]["code"] == -32600 and "'query' appears more than once" in reply["error"]["message"]
+
+
+def test_over_tcp_bad_params_are_answered_and_a_malformed_frame_ends_the_server():
+    import json
+    import os
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    port = 20000 + os.getpid() % 20000
+    proc = subprocess.Popen([sys.executable, "-m", "tdl_lsp.server", "--tcp", "--port", str(port)], cwd=str(REPO),
+                            env=dict(os.environ, PYTHONPATH=str(REPO)), stderr=subprocess.PIPE)
+    try:
+        for _ in range(100):
+            try:
+                sock = socket.create_connection(("127.0.0.1", port))
+                break
+            except OSError:
+                time.sleep(0.1)
+        sock.settimeout(30)
+        sock.sendall(frame({"jsonrpc": "2.0", "id": 1, "method": "textDocument/hover", "params": {
+            "textDocument": {"uri": DOC}, "position": {"line": -1, "character": 0}}}))
+        data = b""
+        while b"-32602" not in data:
+            chunk = sock.recv(65536)
+            assert chunk, data
+            data += chunk
+        sock.sendall(b"Content-Length: abc\r\n\r\n")
+        while sock.recv(65536):  # the server closes the connection
+            pass
+        assert proc.wait(timeout=30) == 2
+        assert "malformed message from the client" in proc.stderr.read().decode()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
