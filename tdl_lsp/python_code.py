@@ -383,11 +383,19 @@ def lint_source(source: str, kind: str) -> tuple[tuple[int, int, int, str, str, 
             end = m.col + len(str(m.message_args[0]))
         out.append((m.lineno - 1, m.col, end, text, name, str(m.message_args[0]) if m.message_args else ""))
     members = _contract_members()
-    rebound = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
-    rebound |= {a.arg for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.Lambda)) for a in n.args.args}
-    for n in ast.walk(tree):
-        if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id in members \
-                and n.value.id not in rebound and n.attr not in members[n.value.id] and not n.attr.startswith("__"):
+    rebound: set[str] = set()
+    uses = []  # `tdl.x` / `logger.x` attributes, checked once the names the code rebinds are known
+    for n in ast.walk(tree):  # one pass
+        if isinstance(n, ast.Name):
+            if isinstance(n.ctx, ast.Store):
+                rebound.add(n.id)
+        elif isinstance(n, ast.Attribute):
+            if isinstance(n.value, ast.Name) and n.value.id in members:
+                uses.append(n)
+        elif isinstance(n, ast.arg):
+            rebound.add(n.arg)
+    for n in uses:
+        if n.value.id not in rebound and n.attr not in members[n.value.id] and not n.attr.startswith("__"):
             close = difflib.get_close_matches(n.attr, members[n.value.id], n=1, cutoff=0.6)
             hint = f"; did you mean {close[0]!r}?" if close else ""
             end = n.end_col_offset if n.end_lineno == n.lineno else -1
