@@ -65,7 +65,7 @@ def test_a_misspelt_option_gets_the_subcommands_usage_and_a_suggestion(tmp_path)
     assert "did you mean --format?" in r.stderr
 
 
-@pytest.mark.parametrize("command", ["check", "build", "format", "new"])
+@pytest.mark.parametrize("command", ["check", "build", "format", "new", "allocate"])
 def test_every_option_has_help(command):
     parser = build_parser(command)
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[command]
