@@ -282,12 +282,13 @@ class Agent:
         return True
 
     def _on_call(self, msg: dict, now: float, out: list) -> None:
-        if not self._from_leader(msg["term"]) or not self.free():
+        if not self._from_leader(msg["term"]):
             return
         costs = {}
-        for item in msg["items"]:
-            if self._capable(item):
-                costs[item["key"]] = self.cost(item)
+        if self.free():  # a busy robot answers too, with no bid, so the auction need not wait for it
+            for item in msg["items"]:
+                if self._capable(item):
+                    costs[item["key"]] = self.cost(item)
         seen_epoch = 0 if self.ledger is None else self.ledger.get("epoch", 0)
         self.bids[(msg["term"], msg["auction"])] = (set(costs), seen_epoch)
         while len(self.bids) > 8:

@@ -508,6 +508,10 @@ class Auctioneer:
 
         a, self.auction = self.auction, None
         bids = {r: costs for r, costs in a["bids"].items() if r in live and live[r]["state"] == "idle"}
+        missing = sorted(set(a["invited"]) - set(a["bids"]))
+        self._log("info", f"auction {a['id']}: {len(a['items'])} item(s), bids from {len(a['bids'])} of "
+                          f"{len(a['invited'])} invited in {now - a['opened']:.3f} s"
+                          + (f" (no bid from {', '.join(missing)})" if missing else ""))
         groups: dict[str, list[dict]] = {}
         for it in a["items"]:
             groups.setdefault(P.composite_key(it["key"]), []).append(it)

@@ -391,9 +391,20 @@ class ActionRunner:
 def _spin(executor, rclpy, until: threading.Event | None = None) -> None:
     from rclpy.executors import ExternalShutdownException
 
+    failures = 0
     try:
         while rclpy.ok() and not (until is not None and until.is_set()):
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+                failures = 0
+            except (KeyboardInterrupt, ExternalShutdownException):
+                raise
+            except RuntimeError as e:  # rclpy could not take one message (a peer died mid-send): go on
+                failures += 1
+                if failures == 1:
+                    sys.stderr.write(f"tdl: a message could not be taken ({e}); going on\n")
+                if failures > 100:
+                    raise
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
 

@@ -30,6 +30,7 @@ CONTROL_DT = 0.02  # sim seconds per loop: /clock and odom at 50 Hz
 ODOM_EVERY = 2  # odom every 2 loops (25 Hz: the examples' control loops run at 20 Hz)
 FIX_EVERY = 10  # NavSatFix and ball every 10 loops (5 Hz)
 RECORD_EVERY = 10  # trails every 0.2 s
+DEAD_AFTER = 3.0  # wall seconds without a heartbeat: the robot is gone, the world stops waiting for it
 
 
 @contextmanager
@@ -81,6 +82,12 @@ class Bridge:
             self.odom[name] = node.create_publisher(Odometry, f"/{name}/odom", 10)
             self.fix[name] = node.create_publisher(NavSatFix, f"/{name}/fix", 10)
             node.create_subscription(Twist, f"/{name}/cmd_vel", lambda m, n=name: self.on_cmd(n, m), 10)
+        # how far behind the robots' clocks are: their heartbeats carry the node clock's stamp
+        from std_msgs.msg import String
+
+        self.robot_stamps: dict[str, float] = {}
+        node.create_subscription(String, "/tdl/robots", self.on_heartbeat, QoSProfile(
+            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         arr = PoseArray()
         arr.header.frame_id = "field"
         for g in world.goals:
@@ -90,6 +97,25 @@ class Bridge:
         goals.publish(arr)
 
     received = 0
+
+    def on_heartbeat(self, m) -> None:
+        self.received += 1
+        try:
+            hb = json.loads(m.data)
+            if hb.get("robot") in self.world.bodies:
+                if hb.get("state") == "offline":
+                    self.robot_stamps.pop(hb["robot"], None)
+                else:
+                    self.robot_stamps[hb["robot"]] = (float(hb["stamp"]), time.monotonic())
+        except (ValueError, TypeError, KeyError, AttributeError):
+            pass
+
+    def lag(self) -> float:
+        """Sim seconds the slowest live robot's clock is behind the world (0 before any heartbeat).
+        A robot silent for DEAD_AFTER wall seconds is dead, not slow: the world does not wait for it."""
+        wall = time.monotonic()
+        stamps = [stamp for stamp, seen in self.robot_stamps.values() if wall - seen < DEAD_AFTER]
+        return self.world.time - min(stamps) if stamps else 0.0
 
     def on_cmd(self, name: str, m) -> None:
         self.received += 1
@@ -155,6 +181,8 @@ def main(argv=None) -> int:
     ap.add_argument("--gui", action="store_true")
     ap.add_argument("--record", type=Path, default=None, help="write trajectories (CSV) here at the end")
     ap.add_argument("--duration", type=float, default=0.0, help="stop after this many sim seconds (0: never)")
+    ap.add_argument("--max-lag", type=float, default=3.0,
+                    help="wait while a robot's heartbeats are more than this many sim seconds behind (0: never)")
     args = ap.parse_args(argv)
     config = json.loads(Path(args.world).read_text())
 
@@ -176,7 +204,7 @@ def main(argv=None) -> int:
     bridge = Bridge(world, node)
     print(f"[sim] world of {len(world.bodies)} robot(s): {', '.join(world.bodies)}; "
           f"speed {'max' if args.speed <= 0 else args.speed}", flush=True)
-    start, loop = time.monotonic(), 0
+    start, loop, waited = time.monotonic(), 0, 0
     try:
         while not stop["now"] and (args.duration <= 0 or world.time < args.duration):
             for _ in range(2 * len(world.bodies) + 2):  # deliver what arrived, never wait
@@ -184,6 +212,10 @@ def main(argv=None) -> int:
                 executor.spin_once(timeout_sec=0)
                 if bridge.received == before:
                     break
+            if args.max_lag > 0 and bridge.lag() > args.max_lag:  # a robot cannot follow: let it catch up
+                waited += 1
+                time.sleep(0.002)
+                continue
             world.step(CONTROL_DT)
             loop += 1
             bridge.publish(loop)
@@ -196,7 +228,7 @@ def main(argv=None) -> int:
     finally:
         wall = time.monotonic() - start
         print(f"[sim] {world.time:.1f} s of sim time in {wall:.1f} s: real-time factor "
-              f"{world.time / max(wall, 1e-9):.1f}", flush=True)
+              f"{world.time / max(wall, 1e-9):.1f} (waited {waited * 0.002:.1f} s for robots to catch up)", flush=True)
         if args.record is not None:
             write_record(world, args.record)
         node.destroy_node()

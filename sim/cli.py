@@ -6,7 +6,8 @@ generated launch description, its own processes), and with `--mission` submits t
 prints a timeline in sim time: assignments with their costs, action starts and ends per robot,
 re-allocations, robot positions every few seconds. Exit status 0 when the mission completed, 1 when
 it failed, could not be served or the (sim) time ran out, 2 for a bad command line or mission file.
-Every process it started ends on exit, error or Ctrl-C.
+Every process it started ends on exit, error or Ctrl-C. The robots' own output (their nodes' logs)
+goes to BUILD/sim/robots.log; errors are shown.
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--build", metavar="DIR", help="where to build (default: build/sim-<project>)")
     p.add_argument("--gui", action="store_true", help="open PyBullet's window")
     p.add_argument("--speed", type=float, default=5.0, metavar="X",
-                   help="sim time per real second, at most (default 5; 0: as fast as the machine goes)")
+                   help="sim time per real second, at most (default 5; 0: unpaced). Either way the world waits "
+                        "for a robot whose clock falls behind, so its control loops stay as at real time")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the world (default 0)")
     p.add_argument("--record", metavar="DIR", help="write the timeline (JSON lines) and trajectories (CSV) here")
     p.add_argument("--robots", nargs="+", metavar="ROBOT", help="simulate only these robots of the project")
@@ -134,10 +136,13 @@ def run(args) -> int:
     out_lock = threading.Lock()
     quiet_labels = {"robots"}
 
+    robots_log = open(build / "sim" / "robots.log", "w")
+
     def echo(label: str, line: str) -> None:
-        if label in quiet_labels and not any(k in line for k in ("ERROR", "Traceback", "Error", "skipping",
-                                                                   "[tdl launch]")):
-            return
+        if label in quiet_labels:
+            robots_log.write(line + "\n")
+            if not any(k in line for k in ("ERROR", "Traceback", "Error", "skipping", "[tdl launch]")):
+                return
         with out_lock:
             print(f"[{label}] {line}", flush=True)
 
@@ -146,7 +151,7 @@ def run(args) -> int:
     # heartbeats (and the time a silent robot is lost) scale with the speed: at 5x real time a
     # robot process starved of the CPU for a second must not be declared lost
     params = [f"heartbeat_period:={beat:.3f}", f"lost_timeout:={10 * beat:.3f}", f"election_delay:={3 * beat:.3f}",
-              f"bid_window:={max(0.2, 0.2 * speed / 2):.3f}", f"ack_timeout:={8 * beat:.3f}"]
+              f"bid_window:={4 * beat:.3f}", f"ack_timeout:={8 * beat:.3f}"]
     procs = Processes()
     client = None
     try:
@@ -170,6 +175,8 @@ def run(args) -> int:
                   f"with a position: {', '.join(sorted(client.placed())) or 'none'})",
                   file=sys.stderr)
             return 1
+        settle = client.sim_time() + 3 * beat  # every robot's latest beat reached the auctioneer too
+        client.wait(lambda: client.sim_time() >= settle, 60.0)
         say(out_lock, timeline, client.sim_time(), f"{len(robots)} robots ready: " +
             ", ".join(f"{n} ({world['robots'][n]['kind']})" for n in sorted(robots)))
         if submit is None:
@@ -211,6 +218,7 @@ def run(args) -> int:
         if client is not None:
             client.close()
         procs.stop()
+        robots_log.close()
         if timeline is not None:
             timeline.close()
         if record is not None:

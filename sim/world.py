@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from . import drive
 from .kinds import DEFAULT_KIND, KINDS, Kind
 
-PHYSICS_DT = 1.0 / 250.0
+PHYSICS_DT = 1.0 / 200.0
 GEO_ORIGIN = (60.36915, 5.35078)
 M_PER_DEG_LAT = 111_320.0
 FIELD_LENGTH, FIELD_WIDTH = 20.0, 13.0
