@@ -1,0 +1,124 @@
+"""Benchmark of the simulation: real-time factor and the demo mission's wall time.
+
+    .venv/bin/python bench/bench_sim.py [--robots 4 20] [--speed 0]
+
+- physics alone (this process, no ROS): sim seconds per wall second of World.step with N robots
+  driving — the baseline the full runs are compared with;
+- the full loop (`tdl sim`, headless, unpaced with --speed 0): physics + bridge + every robot's
+  processes closing their control loops over ROS 2, on sim time; RTF as the bridge reports it;
+- the demo mission (examples/football/mission.json, 4 robots): wall time of `tdl sim` from start
+  to exit, and the sim time the mission took.
+
+With 20 robots the project is made of 5 copies of each football robot, and the mission is ten
+Entertain_Humans (every robot drives and spins). Targets (issue 9): RTF >= 8 with 4 robots, >= 3
+with 20; demo mission <= 60 s wall.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+FOOTBALL = REPO / "examples" / "football"
+TDL = [sys.executable, "-m", "tdl_cli.main"]
+
+
+def physics_rtf(n: int, seconds: float = 20.0) -> float:
+    from sim.bridge import make_client
+    from sim.world import World
+
+    robots = {f"r{i}": {"kind": ("turtlebot", "pioneer3at", "youbot")[i % 3],
+                        "start": [-8 + 2.0 * (i % 8), -5 + 2.5 * (i // 8), 0.0]} for i in range(n)}
+    w = World(make_client(False), robots)
+    t = time.perf_counter()
+    while w.time < seconds:
+        for i, name in enumerate(robots):
+            w.command(name, 0.3, 0.0, 0.2 if i % 2 else -0.2)
+        w.step(0.02)
+    return w.time / (time.perf_counter() - t)
+
+
+def team_project(folder: Path, copies: int) -> tuple[Path, Path]:
+    """`copies` of each football robot (renamed), their world and a mission that moves them all."""
+    folder.mkdir(parents=True)
+    shutil.copy(FOOTBALL / "tasks.tdl", folder)
+    world, n = {"robots": {}}, 0
+    kinds = {"turtlebot": "turtlebot", "pioneer3at": "pioneer3at", "youbot": "youbot", "youbot_2": "youbot"}
+    for k in range(copies):
+        for base, kind in kinds.items():
+            name = f"{base}_{k}"
+            text = (FOOTBALL / f"{base}.tdl").read_text()
+            (folder / f"{name}.tdl").write_text(re.sub(rf"^(\s*)robot {base}:", rf"\1robot {name}:", text, count=1,
+                                                       flags=re.M))
+            world["robots"][name] = {"kind": kind, "start": [-8.0 + 2.0 * (n % 9), -5.0 + 2.5 * (n // 9), 0.0]}
+            n += 1
+    (folder / "sim.json").write_text(json.dumps(world))
+    from sim.world import field_to_geo
+
+    entries = []
+    for i in range(n // 2):
+        lat, lng = field_to_geo(-6.0 + 3.0 * (i % 5), -3.0 + 6.0 * (i // 5))
+        entries.append({"id": f"show{i}", "name": "Entertain_Humans", "lat": lat, "lng": lng, "timeout": 600})
+    mission = folder / "mission.json"
+    mission.write_text(json.dumps({"composite_tasks": entries}))
+    return folder, mission
+
+
+def full_run(project: Path, mission: Path, build: Path, speed: float) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["ROS_DOMAIN_ID"] = str(random.randint(1, 101))
+    subprocess.run([*TDL, "build", str(project), "-o", str(build)], env=env, capture_output=True, check=True)
+    subprocess.run([*TDL, "launch", str(build), "--dry-run"], env=env, capture_output=True, check=True)
+    t = time.monotonic()
+    r = subprocess.run([*TDL, "sim", str(project), "--mission", str(mission), "--build", str(build), "--speed",
+                        str(speed), "--timeout", "600"], env=env, capture_output=True, text=True, timeout=1800)
+    wall = time.monotonic() - t
+    out = r.stdout + r.stderr
+    rtf = re.findall(r"real-time factor ([\d.]+)", out)
+    took = re.findall(r"completed in ([\d.]+) s of sim time", out)
+    return {"code": r.returncode, "wall": wall, "rtf": float(rtf[-1]) if rtf else float("nan"),
+            "mission_sim_s": float(took[-1]) if took else float("nan"), "tail": out[-1500:]}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--robots", type=int, nargs="+", default=[4, 20])
+    ap.add_argument("--speed", type=float, default=0.0, help="0: unpaced (the default)")
+    args = ap.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="bench_sim_") as tmp:
+        for n in args.robots:
+            base = physics_rtf(n)
+            if n == 4:
+                project, mission = FOOTBALL, FOOTBALL / "mission.json"
+            else:
+                project, mission = team_project(Path(tmp) / f"team{n}", max(1, n // 4))
+            r = full_run(project, mission, Path(tmp) / f"build{n}", args.speed)
+            if r["code"] != 0:
+                print(f"[{n} robots] tdl sim exited {r['code']}:\n{r['tail']}", file=sys.stderr)
+            target = 8.0 if n <= 4 else 3.0
+            rows.append((n, "physics alone, RTF (baseline)", base, ""))
+            rows.append((n, "tdl sim full loop, RTF", r["rtf"], f">= {target:g}"))
+            rows.append((n, "full loop / physics alone", r["rtf"] / base, ""))
+            rows.append((n, "mission, sim seconds", r["mission_sim_s"], ""))
+            rows.append((n, "tdl sim, wall seconds (build to exit)", r["wall"], "<= 60" if n == 4 else ""))
+    print(f"\n{'robots':>6}  {'measure':<40} {'value':>9}  target")
+    for n, what, value, target in rows:
+        print(f"{n:>6}  {what:<40} {value:>9.2f}  {target}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
