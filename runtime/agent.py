@@ -259,6 +259,11 @@ class Agent:
         live = self._live(now)
         for msg in self.requests:  # submits and cancels sent while there was no auctioneer
             self.leader.handle(msg, now, live)
+        for name, hb in live.items():  # what every robot runs, before the first ledger goes out
+            if name != self.name:
+                self.leader.handle(hb, now, live)
+        if self.job is not None:
+            self.leader.handle(self._beat_body(now), now, live)
         out.append(self._heartbeat(now))
 
     # ---------------------------------------------------------------- bidding

@@ -348,6 +348,8 @@ class Auctioneer:
         if found is None:
             return
         m, c, t = found
+        if self._orphan(c, t, job, now, name):
+            return
         if t["epoch"] == job["epoch"] and t["robot"] == name and t["status"] in ("awarded", "running"):
             if t["status"] == "awarded":
                 t["status"], t["award_deadline"] = "running", None
@@ -395,6 +397,28 @@ class Auctioneer:
         self.merged_at = now
         self._log("warn", f"merged the ledger of {other['leader']} (term {other['term']})")
         self.dirty = True
+
+    def _orphan(self, c: dict, t: dict, job: dict, now: float, name: str) -> bool:
+        """A robot runs an award of an earlier term that this ledger never saw (the old leader died
+        before publishing it): adopt it rather than run the sub-task twice."""
+        if t["status"] != "pending" or c["status"] in TERMINAL_COMPOSITE:
+            return False
+        if job["epoch"] // EPOCHS_PER_TERM >= self.term or job["epoch"] <= max(
+                (a["epoch"] for a in t["attempts"]), default=0):
+            return False  # not from an earlier term, or older than what this ledger knows
+        t.update(status="running", robot=name, epoch=job["epoch"], done=job["done"], award_deadline=None)
+        t["attempts"].append({"robot": name, "epoch": job["epoch"], "cost": None, "awarded": now, "start": now,
+                              "end": None, "outcome": None, "reason": "adopted from the robot's heartbeat",
+                              "steps": []})
+        for st in t["steps"][:job["done"]]:
+            if st.get("id") and st["id"] not in c["done_ids"]:
+                c["done_ids"].append(st["id"])
+        if c["status"] in ("queued", "unallocatable"):
+            c["status"], c["reason"], c["detail"] = "running", None, None
+        self._log("warn", f"adopted {job['key']} (epoch {job['epoch']}) from {name}: its award never reached "
+                          f"the ledger before the previous auctioneer died")
+        self.dirty = True
+        return True
 
     # ---------------------------------------------------------------- faults
     def _faults(self, now: float, live: dict) -> None:

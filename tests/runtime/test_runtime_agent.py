@@ -345,3 +345,20 @@ def test_ties_go_to_robots_in_name_order_and_real_differences_are_kept():
         [("m/c/left", "a"), ("m/c/right", "c")]  # c is really cheaper on the right: kept
     assert canonical_ties([("m/d/x", "a"), ("m/c/left", "b")], robots, keys, cost) == \
         [("m/c/left", "b"), ("m/d/x", "a")]  # swapping would cost more
+
+
+def test_an_award_the_dead_auctioneer_never_published_is_adopted_not_run_twice():
+    bus = Bus(behaviour=lambda robot, name, args: (3.0, None))
+    team(bus, 3)
+    leader = bus.agents["r0"].leader
+    leader.STATE_INTERVAL = 1e9  # the leader publishes no ledger after the award ...
+    bus.submit(submit_text("m", {"Solo": SOLO}, [{"id": "c", "name": "Solo", "lat": 60.002, "lng": 5.0}]))
+    bus.run(bus.now + 0.3)
+    assert [robot for _, robot, _, _ in bus.started] == ["r2"]
+    assert bus.mission("m") is None  # no ledger with the mission, let alone the award, went out
+    bus.kill("r0")  # ... and dies
+    bus.run(60, stop=finished("m"))
+    t = composite(bus, "m", "c")["tasks"][0]
+    assert bus.mission("m")["status"] == "completed"
+    assert [robot for _, robot, _, _ in bus.started] == ["r2"]  # adopted from r2's heartbeat, run once
+    assert t["attempts"][-1]["reason"] == "adopted from the robot's heartbeat"

@@ -10,6 +10,7 @@ import os
 import random
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -140,13 +141,23 @@ def test_raising_false_and_timeouts_re_allocate_until_one_robot_succeeds(team):
 def test_a_late_joining_robot_gets_queued_work(team):
     team.launch("alpha")
     team.wait_ready("alpha")
-    proc = team.start_submit({"composite_tasks": [{"id": "a", "name": "Medium", **at("alpha")},
-                                                  {"id": "b", "name": "Medium", **at("alpha")}]}, "m1", timeout=40)
+    r = team.submit({"composite_tasks": [{"id": "a", "name": "Long", **at("alpha")},  # alpha: busy for 30 s
+                                         {"id": "b", "name": "Medium", **at("alpha")}]})
+    assert r.returncode == 0, r.stderr
     team.wait_note("start work")
-    team.launch("bravo")
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 0, out + err
-    assert {c["tasks"][0]["robot"] for c in json.loads(out)["composites"]} == {"alpha", "bravo"}
+    team.launch("bravo")  # joins while b waits in the queue
+    end = time.monotonic() + 60
+    b = None
+    while time.monotonic() < end:
+        missions = {m["id"]: m for m in team.status()["missions"]}
+        comps = {c["id"]: c for c in missions.get("m1", {}).get("composites", ())}
+        b = comps.get("b")
+        if b is not None and b["status"] == "completed":
+            break
+        time.sleep(0.5)
+    assert b is not None and b["status"] == "completed", b
+    assert b["tasks"][0]["robot"] == "bravo" and comps["a"]["tasks"][0]["robot"] == "alpha"
+    assert team.tdl("mission", "cancel", "m1").returncode == 0
 
 
 def test_cancel_reaches_the_running_action(team):
