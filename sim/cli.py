@@ -154,6 +154,11 @@ def run(args) -> int:
               f"bid_window:={4 * beat:.3f}", f"ack_timeout:={8 * beat:.3f}"]
     procs = Processes()
     client = None
+
+    def terminate(*_):  # SIGTERM ends tdl sim as Ctrl-C does: every process it started goes too
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, terminate)
     try:
         bridge = [sys.executable, "-m", "sim.bridge", "--world", str(world_path), "--speed", str(speed),
                   "--seed", str(args.seed)]

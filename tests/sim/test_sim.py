@@ -148,7 +148,7 @@ def test_a_robot_killed_mid_run_is_replaced_and_the_mission_completes(tmp_path):
                              str(tmp_path / "build"), "--timeout", "240"], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, env=env)
     lines, pids, killed = [], {}, threading.Event()
-    timer = threading.Timer(400, proc.kill)
+    timer = threading.Timer(400, proc.terminate)  # tdl sim stops what it started on SIGTERM
     timer.start()
     try:
         for line in proc.stdout:
