@@ -13,7 +13,7 @@ import uuid
 
 from . import protocol as P
 from .agent import Agent, CancelAction, Log, Publish, StartAction, Timings
-from .support import ActionRunner, Context, _shutdown, _spin, install_excepthook, report
+from .support import ActionRunner, Context, Loaded, _shutdown, _spin, install_excepthook, report
 
 
 def _qos(latched: bool, depth: int):
@@ -221,9 +221,38 @@ class TaskAllocationNode:
             self.apply(self.agent.stop(self.now()))
 
 
+def load_task_allocation(module, node) -> Loaded:
+    """The task allocation module of a robot on `node` (created by the host, in the robot's
+    namespace, with its parameters and remappings): bind the contract, start membership, bidding
+    and execution, and run setup: in a worker thread. `stop()` tells the team (offline)."""
+    context: Context = module.tdl
+    context.attach(node, module)
+    tan = TaskAllocationNode(module, node)
+    context._ensure_odometry()
+    context._subscribe_data()
+
+    def setup() -> None:
+        try:
+            module.setup()
+        except BaseException as e:
+            with tan.lock:
+                tan.agent.ready(False, f"setup: {type(e).__name__}: {e}")
+            report(context, e, f"setup of robot {module.ROBOT_NAME}")
+        else:
+            with tan.lock:
+                tan.agent.ready(True)
+            node.get_logger().info(f"robot {module.ROBOT_NAME}: {len(module.ACTIONS)} simple action(s) "
+                                   f"ready: " + ", ".join(module.ACTIONS))
+
+    threading.Thread(target=setup, name=f"tdl-setup-{module.ROBOT_NAME}", daemon=True).start()
+    loaded = Loaded(node, context, stop=tan.stop)
+    loaded.allocation = tan
+    return loaded
+
+
 def run_task_allocation(module, args=None) -> int:
-    """The task allocation module of a robot: setup:, then membership, bidding, execution and,
-    when elected, the auctioneer. Exits 0 on SIGINT/SIGTERM, after telling the others."""
+    """The task allocation module of a robot in its own process: setup:, then membership, bidding,
+    execution and, when elected, the auctioneer. Exits 0 on SIGINT/SIGTERM, after telling the others."""
     import signal
 
     import rclpy
@@ -234,42 +263,22 @@ def run_task_allocation(module, args=None) -> int:
     node = rclpy.create_node("task_allocation", namespace=module.ROBOT_NAME)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    context: Context = module.tdl
-    context.attach(node, module)
     stopping = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stopping.set())
-    tan = None
+    loaded = None
     try:
-        tan = TaskAllocationNode(module, node)
-        context._ensure_odometry()
-        context._subscribe_data()
-
-        def setup() -> None:
-            try:
-                module.setup()
-            except BaseException as e:
-                with tan.lock:
-                    tan.agent.ready(False, f"setup: {type(e).__name__}: {e}")
-                report(context, e, f"setup of robot {module.ROBOT_NAME}")
-            else:
-                with tan.lock:
-                    tan.agent.ready(True)
-                node.get_logger().info(f"robot {module.ROBOT_NAME}: {len(module.ACTIONS)} simple action(s) "
-                                       f"ready: " + ", ".join(module.ACTIONS))
-
-        threading.Thread(target=setup, name="tdl-setup", daemon=True).start()
+        loaded = load_task_allocation(module, node)
         try:
             _spin(executor, rclpy, stopping)
         except KeyboardInterrupt:
             pass
     finally:
-        if tan is not None and rclpy.ok():
+        if loaded is not None and rclpy.ok():
             try:
-                tan.stop()
+                loaded.allocation.stop()
                 executor.spin_once(timeout_sec=0.05)
             except Exception:
                 pass
-        context.stop()
+        module.tdl.stop()
         _shutdown(executor, node, rclpy)
     return 0
-

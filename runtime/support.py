@@ -504,10 +504,49 @@ def run_action(module, args=None) -> int:
         _shutdown(executor, node, rclpy)
 
 
+class Loaded:
+    """A node loaded into a process (its own, or a container shared with other robots' nodes):
+    `node`, `failed` (set when its code ended with an error: the node is done, as its own process
+    would have exited 1), and `stop()` (tell the team, end the action threads; the host then
+    destroys the node)."""
+
+    def __init__(self, node, context: "Context", stop=None) -> None:
+        self.node = node
+        self.context = context
+        self.failed = threading.Event()
+        self._stop = stop
+
+    def stop(self) -> None:
+        try:
+            if self._stop is not None:
+                self._stop()
+        finally:
+            self.context.stop()
+
+
+def load_node(module, node) -> Loaded:
+    """A custom rosNode on `node` (created by the host, with its name, namespace, parameters and
+    remappings): bind the contract, run its code in a worker thread. The node keeps its callbacks
+    when the code returns; when it raises, the traceback names the .tdl lines and `failed` is set."""
+    context: Context = module.tdl
+    context.attach(node, module)
+    loaded = Loaded(node, context)
+
+    def work() -> None:
+        try:
+            module.run()
+        except BaseException as e:
+            report(context, e, f"rosNode {node.get_name()} of robot {module.ROBOT_NAME}")
+            loaded.failed.set()
+
+    threading.Thread(target=work, name=f"tdl-node-{module.ROBOT_NAME}-{node.get_name()}", daemon=True).start()
+    return loaded
+
+
 def run_node(module, node_name: str, args=None) -> int:
-    """A custom rosNode: create its node, then run its code in a worker thread while the executor
-    spins; when the code returns, the node keeps spinning its callbacks until shutdown. Exits 1 if
-    the code raised (its traceback shows the .tdl lines)."""
+    """A custom rosNode in its own process: create its node, then run its code in a worker thread
+    while the executor spins; when the code returns, the node keeps spinning its callbacks until
+    shutdown. Exits 1 if the code raised (its traceback shows the .tdl lines)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
@@ -516,21 +555,14 @@ def run_node(module, node_name: str, args=None) -> int:
     node = rclpy.create_node(node_name, namespace=module.ROBOT_NAME)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    context: Context = module.tdl
-    context.attach(node, module)
-    failed = threading.Event()
-
-    def work() -> None:
-        try:
-            module.run()
-        except BaseException as e:
-            report(context, e, f"rosNode {node_name} of robot {module.ROBOT_NAME}")
-            failed.set()
-
+    loaded = None
     try:
-        threading.Thread(target=work, name=f"tdl-node-{node_name}", daemon=True).start()
-        _spin(executor, rclpy, failed)
+        loaded = load_node(module, node)
+        _spin(executor, rclpy, loaded.failed)
     finally:
-        context.stop()
+        if loaded is not None:
+            loaded.stop()
+        else:
+            module.tdl.stop()
         _shutdown(executor, node, rclpy)
-    return 1 if failed.is_set() else 0
+    return 1 if loaded is not None and loaded.failed.is_set() else 0

@@ -41,6 +41,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robots", nargs="+", metavar="ROBOT", help="simulate only these robots of the project")
     p.add_argument("--timeout", type=float, default=300.0, metavar="S",
                    help="give up after S seconds of sim time (default 300)")
+    p.add_argument("--container", action="store_true",
+                   help="run every robot's nodes in one process (tdl launch --container), for large teams")
+    p.add_argument("--processes", type=int, default=0, metavar="N",
+                   help="spread the robots' nodes over N processes (tdl launch --processes N)")
 
 
 def world_config(project: Path, world_file: str | None, robots: list[str]) -> dict:
@@ -168,6 +172,10 @@ def run(args) -> int:
             bridge += ["--record", str(record)]
         procs.start("sim", bridge, env, echo)
         launch = [*tdl, "launch", str(build), *robots, "--sim-time", "--no-build"]
+        if args.container:
+            launch.append("--container")
+        if args.processes:
+            launch += ["--processes", str(args.processes)]
         for p in params:
             launch += ["-p", p]
         procs.start("robots", launch, env, echo)

@@ -8,6 +8,13 @@ older than its sources. Output lines are prefixed with `[robot/node]`; Ctrl-C or
 every process it started (SIGINT, then SIGTERM, then SIGKILL) and it exits when they are gone.
 A node whose package or executable is not installed (the thesis's `gmapping`) is reported in one
 line and skipped.
+
+`--container` runs every robot's TDL nodes in one process, `--processes N` spreads the robots over
+N such processes (`tdl_cli/container.py`), as ROS 2 component containers do for large teams: the
+same executables' modules, parameter files, remappings and arguments, only hosted together, each
+robot's nodes in the same container. Nodes that are not TDL Python executables (e.g. tf2_ros's
+static_transform_publisher) still get their own processes. The default stays one process per
+node, as on real robots.
 """
 
 from __future__ import annotations
@@ -37,6 +44,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--param", "-p", action="append", default=[], metavar="NAME:=VALUE",
                    help="a parameter for every task_allocation node (repeatable), e.g. -p bid_window:=0.1")
     p.add_argument("--no-build", action="store_true", help="never run colcon build, even when the install is stale")
+    p.add_argument("--container", action="store_true",
+                   help="run every robot's TDL nodes in one process (a container), not one process per node")
+    p.add_argument("--processes", type=int, default=0, metavar="N",
+                   help="spread the robots' TDL nodes over N container processes (a robot's nodes stay together)")
     p.add_argument("--dry-run", action="store_true", help="print the processes as JSON and start nothing")
 
 
@@ -186,8 +197,53 @@ def plan(build: Path, robots: list[str], sim_time: bool, params: list[str], env:
             if n["exec"] == "task_allocation":
                 for p in params:
                     ros += ["-p", p]
-            procs.append({"robot": r["name"], "node": n.get("name") or n["exec"], "cmd": cmd + ros})
+            procs.append({"robot": r["name"], "node": n.get("name") or n["exec"], "cmd": cmd + ros,
+                          "pkg": n["pkg"], "exec": n["exec"], "ros_args": ros[1:], "args": cmd[1:]})
     return procs, skipped
+
+
+def entry_module(package: str, executable: str, env: dict) -> str | None:
+    """The Python module of a TDL package's executable that a container can load (its console
+    script's module, when that module has `component(node)`), else None."""
+    import importlib.metadata
+
+    prefix = _find_prefix(package, env)
+    if prefix is None:
+        return None
+    sites = [str(p) for p in prefix.glob("lib/python3*/site-packages")]
+    for dist in importlib.metadata.distributions(path=sites):
+        for ep in dist.entry_points:
+            if ep.group == "console_scripts" and ep.name == executable:
+                for site in sites:
+                    f = Path(site, *ep.module.split(".")).with_suffix(".py")
+                    try:
+                        if "\ndef component(" in f.read_text(encoding="utf-8"):
+                            return ep.module
+                    except OSError:
+                        continue
+    return None
+
+
+def containers(procs: list[dict], count: int, env: dict) -> list[dict]:
+    """The planned processes with every loadable node moved into `count` container processes
+    (robots dealt out in order, a robot's nodes together); the rest keep their own processes."""
+    robots = list(dict.fromkeys(p["robot"] for p in procs))
+    count = max(1, min(count, len(robots)))
+    groups: list[list[dict]] = [[] for _ in range(count)]
+    out = []
+    for p in procs:
+        module = entry_module(p["pkg"], p["exec"], env) if not p["args"] else None
+        if module is None:
+            out.append(p)
+            continue
+        groups[robots.index(p["robot"]) % count].append(
+            {"robot": p["robot"], "node": p["node"], "pkg": p["pkg"], "exec": p["exec"], "module": module,
+             "ros_args": p["ros_args"]})
+    for i, g in enumerate(groups, 1):
+        if g:
+            out.append({"robot": f"container{i}", "node": "+".join(dict.fromkeys(e["robot"] for e in g)),
+                        "cmd": [sys.executable, "-m", "tdl_cli.container", json.dumps(g)], "loads": g})
+    return out
 
 
 def _manifest(build: Path) -> dict:
@@ -223,18 +279,23 @@ class Launcher:
                                      stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1,
                                      errors="replace")
             self.children.append((p, child))
-            self._say(f"[tdl launch] started {p['robot']}/{p['node']} (pid {child.pid})")
+            if "loads" in p:
+                self._say(f"[tdl launch] started {p['robot']} (pid {child.pid}): "
+                          + ", ".join(f"{e['robot']}/{e['node']}" for e in p["loads"]))
+            else:
+                self._say(f"[tdl launch] started {p['robot']}/{p['node']} (pid {child.pid})")
             t = threading.Thread(target=self._pump, args=(p, child), daemon=True)
             t.start()
             self.threads.append(t)
 
     def _pump(self, p: dict, child: subprocess.Popen) -> None:
-        prefix = f"[{p['robot']}/{p['node']}] "
+        prefix = f"[{p['robot']}] " if "loads" in p else f"[{p['robot']}/{p['node']}] "
         for line in child.stdout:
             self._say(prefix + line.rstrip("\n"))
         code = child.wait()
         if not self.stopping.is_set():
-            self._say(f"[tdl launch] {p['robot']}/{p['node']} (pid {child.pid}) exited with status {code}")
+            what = p['robot'] if "loads" in p else f"{p['robot']}/{p['node']}"
+            self._say(f"[tdl launch] {what} (pid {child.pid}) exited with status {code}")
 
     def wait(self) -> int:
         while any(c.poll() is None for _, c in self.children) and not self.stopping.is_set():
@@ -277,6 +338,10 @@ def run(args) -> int:
                               f"(run without --no-build, or colcon build in {ws})")
         env = process_env(ws / "install")
         procs, skipped = plan(build, args.robots, args.sim_time, args.param, env)
+        if args.processes < 0:
+            raise LaunchError("--processes must be at least 1")
+        if args.container or args.processes:
+            procs = containers(procs, args.processes or 1, env)
     except LaunchError as e:
         print(f"tdl launch: {e}", file=sys.stderr)
         return 2

@@ -7,11 +7,17 @@ tdl_runtime/node.py and docs/runtime.md.
 """
 
 from beta_tdl import robot, tdl_support  # noqa: F401 (tdl_support registers the source map)
-from beta_tdl.tdl_runtime.node import run_task_allocation
+from beta_tdl.tdl_runtime.node import load_task_allocation, run_task_allocation
 
 
 def main(args=None):
     return run_task_allocation(robot, args)
+
+
+def component(node):
+    """This module on a node that a container made (`tdl launch --container`: several robots'
+    nodes in one process, each with its own name, namespace, parameters and remappings)."""
+    return load_task_allocation(robot, node)
 
 
 if __name__ == "__main__":

@@ -35,5 +35,12 @@ def main(args=None):
     return _tdl_support.run_node(sys.modules[__name__], "beacon", args)
 
 
+def component(node):
+    """This rosNode on a node that a container made (`tdl launch --container`)."""
+    import sys
+
+    return _tdl_support.load_node(sys.modules[__name__], node)
+
+
 if __name__ == "__main__":
     raise SystemExit(main())

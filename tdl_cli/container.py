@@ -1,0 +1,163 @@
+"""A container: several robots' nodes in one process, as a ROS 2 component container hosts them.
+
+    python -m tdl_cli.container PLAN_JSON
+
+`tdl launch BUILD --container` (or `--processes N`) starts it with the nodes the robots' launch
+descriptions declare (the same package, executable, parameter files, remappings and arguments as
+in their own processes): PLAN_JSON is a list of `{"robot", "node", "pkg", "exec", "module",
+"ros_args"}`. For each, the container imports the executable's module (the entry point of the
+installed package: each package carries its own copy of the TDL runtime, so robots share no
+module state), creates the node with its own command-line arguments (`Node(cli_args=...)`, not
+the process's: name, namespace, parameter files, remappings and `use_sim_time` stay per node), and
+hands it to the module's `component(node)`. One single-threaded executor spins every node; each
+robot's actions run in its own worker threads, as in a process of its own.
+
+A node that cannot be loaded, whose code raises, or whose callback raises is reported and the
+others go on (a failed node is unloaded, as its own process would have exited). SIGINT/SIGTERM:
+every robot tells the team it goes offline, then the container exits (0; 1 if a node failed).
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import signal
+import sys
+import threading
+import time
+import traceback
+
+
+def _say(text: str) -> None:
+    sys.stdout.write(f"[tdl container] {text}\n")
+    sys.stdout.flush()
+
+
+def node_arguments(entry: dict) -> list[str]:
+    """The node's own ROS arguments (what its own process would get after `--ros-args`)."""
+    args = list(entry.get("ros_args") or ())
+    return args if args[:1] == ["--ros-args"] else ["--ros-args", *args]
+
+
+def load(entry: dict, make_node):
+    """Import the entry's module, make its node with `make_node(name, namespace, cli_args)` and
+    hand it to the module's `component(node)`: the loaded node (runtime.support.Loaded)."""
+    module = importlib.import_module(entry["module"])
+    component = getattr(module, "component", None)
+    if component is None:
+        raise LookupError(f"{entry['module']} has no component(node) (built by an older tdl: run tdl build again)")
+    node = make_node(entry["node"], entry["robot"], node_arguments(entry))
+    try:
+        return component(node)
+    except BaseException:
+        node.destroy_node()
+        raise
+
+
+class Container:
+    def __init__(self, plan: list[dict]) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        self.rclpy = rclpy
+        rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
+        self.executor = SingleThreadedExecutor()
+        self.plan = plan
+        self.loaded: list[tuple[dict, object]] = []
+        self.failures = 0
+        self.stopping = threading.Event()
+        self._callback_errors: dict[str, int] = {}
+
+    def make_node(self, name: str, namespace: str, cli_args: list[str]):
+        # the process's own arguments (none) are not the node's: use_global_arguments=False
+        return self.rclpy.create_node(name, namespace=namespace, cli_args=cli_args, use_global_arguments=False)
+
+    def load_all(self) -> None:
+        for entry in self.plan:
+            label = f"{entry['robot']}/{entry['node']}"
+            try:
+                loaded = load(entry, self.make_node)
+            except BaseException as e:  # one robot's node that cannot load does not stop the others
+                self.failures += 1
+                _say(f"cannot load {label}: {type(e).__name__}: {e}\n{traceback.format_exc().rstrip()}")
+                continue
+            self.executor.add_node(loaded.node)
+            self.loaded.append((entry, loaded))
+            _say(f"loaded {label} ({entry['module']})")
+
+    def _unload(self, entry: dict, loaded) -> None:
+        try:
+            loaded.stop()
+        except Exception:
+            pass
+        try:
+            self.executor.remove_node(loaded.node)
+            loaded.node.destroy_node()
+        except Exception:
+            pass
+
+    def spin(self) -> None:
+        while self.rclpy.ok() and not self.stopping.is_set():
+            try:
+                self.executor.spin_once(timeout_sec=0.1)
+            except Exception as e:  # a callback of one robot raised: say so (once per kind), go on
+                key = f"{type(e).__name__}: {e}"[:200]
+                n = self._callback_errors.get(key, 0)
+                self._callback_errors[key] = n + 1
+                if n == 0:
+                    _say(f"a callback raised (the others go on): {key}\n{traceback.format_exc().rstrip()}")
+            for entry, loaded in list(self.loaded):
+                if loaded.failed.is_set():
+                    self.failures += 1
+                    _say(f"{entry['robot']}/{entry['node']} failed: unloaded (its own process would have exited 1)")
+                    self.loaded.remove((entry, loaded))
+                    self._unload(entry, loaded)
+
+    def shutdown(self) -> None:
+        for _, loaded in self.loaded:  # every robot says it goes offline
+            try:
+                loaded.stop()
+            except Exception:
+                pass
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end and self.rclpy.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.02)
+            except Exception:
+                pass
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+        except Exception:
+            pass
+        for _, loaded in self.loaded:
+            try:
+                loaded.node.destroy_node()
+            except Exception:
+                pass
+        self.rclpy.try_shutdown()
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if len(argv) != 1:
+        sys.stderr.write("usage: python -m tdl_cli.container PLAN_JSON\n")
+        return 2
+    plan = json.loads(argv[0])
+    container = Container(plan)
+    stop = lambda *_: container.stopping.set()  # noqa: E731
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    try:
+        container.load_all()
+        if not container.loaded:
+            _say("nothing loaded")
+            return 1
+        container.spin()
+    finally:
+        container.shutdown()
+    return 1 if container.failures else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
