@@ -14,7 +14,15 @@ ROS ?= $(shell $(PYTHON) -c 'import sys,platform; print(int(sys.version_info[:2]
 comma := ,
 EXTRAS := test$(if $(filter 1,$(ROS)),$(comma)ros)
 
-.PHONY: demo test venv editor clean
+.PHONY: demo test venv web editor clean
+
+# The web app (tdl serve): Leaflet and esbuild from npm (web/package-lock.json), bundled into
+# tdl_web/static; nothing is fetched at run time.
+WEB_APP := tdl_web/static/index.html
+$(WEB_APP): web/package.json web/package-lock.json web/build.mjs web/index.html $(wildcard web/src/*)
+	cd web && npm ci --no-audit --no-fund --loglevel=error && node build.mjs
+
+web: $(WEB_APP)
 
 # rosidl_parser pulls in the old `lark-parser`, which ships a `lark` module of its own: lark 1.x (the
 # one tdl_core's grammar needs) is reinstalled last so that it is the one on disk.
@@ -27,11 +35,11 @@ $(VENV)/.installed: pyproject.toml
 
 venv: $(VENV)/.installed
 
-demo: venv
+demo: venv web
 	bash tools/demo.sh
 
-test: venv
+test: venv web
 	bash tools/test.sh
 
 clean:
-	rm -rf $(VENV) build
+	rm -rf $(VENV) build tdl_web/static web/node_modules

@@ -39,8 +39,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the world (default 0)")
     p.add_argument("--record", metavar="DIR", help="write the timeline (JSON lines) and trajectories (CSV) here")
     p.add_argument("--robots", nargs="+", metavar="ROBOT", help="simulate only these robots of the project")
-    p.add_argument("--timeout", type=float, default=300.0, metavar="S",
-                   help="give up after S seconds of sim time (default 300)")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="give up after S seconds of sim time (default 300 with --mission; without one, run until "
+                        "Ctrl-C)")
+    p.add_argument("--no-web", dest="web", action="store_false",
+                   help="do not start the mission web interface (tdl serve)")
+    p.add_argument("--port", type=int, default=8765, metavar="P",
+                   help="the web interface's port (default 8765, or a free one when that is taken)")
     p.add_argument("--container", action="store_true",
                    help="run every robot's nodes in one process (tdl launch --container), for large teams")
     p.add_argument("--processes", type=int, default=0, metavar="N",
@@ -99,6 +104,8 @@ def run(args) -> int:
     from runtime import protocol as P
     from tdl_cli.mission import MissionFileError, load_tasks, make_submit, read_mission_file, settled
 
+    if args.timeout is None and args.mission:
+        args.timeout = 300.0
     project = Path(args.project).resolve()
     build = Path(args.build or Path("build") / f"sim-{project.name}").resolve()
     env = dict(os.environ)
@@ -179,6 +186,8 @@ def run(args) -> int:
         for p in params:
             launch += ["-p", p]
         procs.start("robots", launch, env, echo)
+        if args.web:
+            _start_web(procs, tdl, build, args.port, env, echo)
         client = SimClient()
         # every robot idle and placed (its gps node's lat/lng reached its bids): the first auction
         # then sees where everyone is, and the same seed gives the same assignments
@@ -193,8 +202,14 @@ def run(args) -> int:
         say(out_lock, timeline, client.sim_time(), f"{len(robots)} robots ready: " +
             ", ".join(f"{n} ({world['robots'][n]['kind']})" for n in sorted(robots)))
         if submit is None:
-            say(out_lock, timeline, client.sim_time(), "no mission: running until Ctrl-C or --timeout")
-            client.wait(lambda: client.sim_time() > args.timeout, 10 * args.timeout / max(speed, 1.0) + 60)
+            say(out_lock, timeline, client.sim_time(), "no mission: running until Ctrl-C" +
+                ("" if args.timeout is None else f" or {args.timeout:g} s of sim time"))
+            until = float("inf") if args.timeout is None else args.timeout
+            while client.sim_time() <= until:
+                client.spin(0.1)
+                if any(c.poll() is not None for _, c in procs.children):
+                    say(out_lock, timeline, client.sim_time(), "a simulation process ended unexpectedly")
+                    return 1
             return 0
         mid = submit["mission"]
         client.send(submit)
@@ -236,6 +251,22 @@ def run(args) -> int:
             timeline.close()
         if record is not None:
             _plot(record, submit)
+
+
+def _start_web(procs, tdl: list[str], build: Path, port: int, env: dict, echo) -> None:
+    """The mission web interface (tdl serve) on the simulated field's image; it prints its URL."""
+    import socket
+
+    from .plot import field_image
+
+    field_image(build / "sim")
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:  # taken (another tdl sim?): any free port
+            s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    procs.start("web", [*tdl, "serve", str(build), "--port", str(port)], env, echo)
 
 
 def _plot(record: Path, submit: dict | None) -> None:

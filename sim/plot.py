@@ -90,3 +90,24 @@ def plot(folder: Path, tasks: list[tuple[str, float, float]], out: Path) -> Path
         c.line((x - 0.3, y + 0.3), (x + 0.3, y - 0.3), (255, 0, 255), 1)
     write_png(out, c.img)
     return out
+
+
+def field_image(folder: Path) -> dict:
+    """The empty field seen from above (folder/field.png) and its geographic bounds (folder/field.json):
+    the web interface's offline base layer. Returns the bounds record."""
+    import json
+
+    from .world import field_to_geo
+
+    c = Canvas()
+    c.field()
+    c.dot(0.0, 0.0, (235, 235, 235), 2)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_png(folder / "field.png", c.img)
+    hl, hw = FIELD_LENGTH / 2 + MARGIN, FIELD_WIDTH / 2 + MARGIN
+    south, west = field_to_geo(-hl, -hw)
+    north, east = field_to_geo(hl, hw)
+    record = {"bounds": [[south, west], [north, east]], "center": list(field_to_geo(0.0, 0.0)),
+              "size_m": [2 * hl, 2 * hw], "pixels": [c.w, c.h]}
+    (folder / "field.json").write_text(json.dumps(record, indent=1))
+    return record

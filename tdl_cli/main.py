@@ -18,6 +18,8 @@ SUBCOMMANDS = {
     "launch": ("tdl_cli.launch", "start robots as their generated launch descriptions declare"),
     "mission": ("tdl_cli.mission", "submit, watch and cancel missions; show the team's status"),
     "sim": ("sim.cli", "build, then run the mission in the PyBullet simulation"),
+    "serve": ("tdl_cli.serve", "serve the mission web interface and its websocket API for a build"),
+    "history": ("tdl_cli.history", "list and export past missions from a build's journal"),
     "format": ("tdl_cli.format", "rewrite .tdl files in the canonical layout (--check: only list them)"),
     "new": ("tdl_cli.new", "scaffold a robot file (tdl new robot NAME) or a project (tdl new project DIR)"),
 }
