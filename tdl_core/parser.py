@@ -275,11 +275,20 @@ class _Builder:
             if _SKELETON:
                 cut = _FAST_REFS and layout.CUT_MARK not in self.text
                 text, _, self._first_code, self._cut = layout.skeleton(self.text, self.lines, cut)
-            tree, problems = _parse_fragment(text, "start", base, cut)
-            self._layout(problems)
-            for item in tree.children:
-                self._item(item, robots, composites)
+            # Well-formed composite tasks are read without lark (`_scan_composites`) and blanked.
+            scanned = self._scan_composites(base) if _FAST_REFS and "compositeTask" in self.text else None
+            if scanned:
+                text = _blank_blocks(text, self.lines, scanned)
+            if text is not None:
+                tree, problems = _parse_fragment(text, "start", base, cut)
+                self._layout(problems)
+                for item in tree.children:
+                    self._item(item, robots, composites)
+            if scanned:
+                composites.extend(c for _, _, c in scanned)
+                composites.sort(key=_start_line)  # stable: lark's own come in order, and so do these
         except _Failure:
+            composites.clear()
             self.diagnostics.clear()
             self._first_code, self._cut = {}, {}  # the recovery reads the real text: every code line is there
             self._blank_stray_lines(base)
@@ -288,6 +297,81 @@ class _Builder:
                     self._misaligned(block)
                 self._recover_item(block, robots, composites, base if n == 0 else None)
         return Document(self.file, self.source, tuple(robots), tuple(composites), tuple(self.diagnostics))
+
+    def _scan_composites(self, base: int) -> list[tuple[int, int, CompositeTask]] | None:
+        """The composite tasks of the document that have the regular shape of a task file, read
+        without lark, as (first line, last line, model): a `compositeTask` header at the document's
+        base indentation, then tasks whose headers are all at one indentation and whose action
+        references are at one deeper indentation per task, each header a COMPOSITE_LINE or TASK_LINE
+        and each reference a REF_LINE, matched with the grammar's own regular expressions. The model
+        is exactly what the whole-file parse builds from those tokens (the differential tests of
+        tests/core/test_fast_paths.py compare it with the token-by-token grammar). Any other block is
+        left to lark, and a document whose top level is unusual in any way (a top-level line indented
+        unlike the first, a stray line at the top level) is left to lark whole: None."""
+        lines, text = self.lines, self.text
+        comp_re, task_re, ref_re = _line_patterns()
+        found: list[tuple[int, int, CompositeTask]] = []
+        n = len(lines)
+        i = 0
+        first = True
+        file = self.file
+        while i < n:
+            ln = lines[i]
+            if ln.blank:
+                i += 1
+                continue
+            if ln.indent != base or not (first or ln.item):
+                return None
+            first = False
+            j = i + 1
+            while j < n and (lines[j].blank or lines[j].indent > base):
+                j += 1
+            head = comp_re.match(text, ln.start, ln.end)
+            if head is None:
+                i = j
+                continue
+            tasks: list[Task] = []
+            w1 = w2 = None
+            task_head = task_line = None
+            refs: list[ActionRef] = []
+            last = i
+            for k in range(i + 1, j):
+                ln2 = lines[k]
+                if ln2.blank:
+                    continue
+                indent = ln2.indent
+                if w1 is None:
+                    w1 = indent
+                if indent == w1:
+                    m = task_re.match(text, ln2.start, ln2.end)
+                    if m is None or (task_head is not None and not refs):
+                        break
+                    if task_head is not None:
+                        tasks.append(self._scanned_task(task_head, task_line, refs))
+                    task_head, task_line, refs, w2 = m, ln2, [], None
+                elif task_head is not None and indent > w1 and (w2 is None or indent == w2):
+                    m = ref_re.match(text, ln2.start, ln2.end)
+                    if m is None:
+                        break
+                    w2 = indent
+                    refs.append(_ref_at(m.group(1), k, m.start(1) - ln2.start))
+                else:
+                    break
+                last = k
+            else:
+                if task_head is not None and refs:
+                    tasks.append(self._scanned_task(task_head, task_line, refs))
+                    name, name_range, params = _scanned_head(head, ln)
+                    start = Position(ln.number, head.start(1) - ln.start)
+                    found.append((i, last, CompositeTask(name, file, Range(start, tasks[-1].range.end),
+                                                         name_range, params, tuple(tasks))))
+            i = j
+        return found
+
+    def _scanned_task(self, head: re.Match, line: layout.Line, refs: list[ActionRef]) -> Task:
+        name, name_range, _ = _scanned_head(head, line)
+        start = Position(line.number, head.start(1) - line.start)
+        return Task(name, Range(start, refs[-1].range.end), name_range, tuple(refs))
 
     def _blank_stray_lines(self, base: int) -> None:
         """Lines at the top level that start no item (`layout.Line.item` false). One that looks like
@@ -679,70 +763,126 @@ class _Builder:
     def _ref_line(self, tok: Token) -> ActionRef:
         """The ActionRef of a REF_LINE token: what `_action_ref` makes of the same line read token by
         token (the grammar's REF_LINE matches only such lines, on one line, without comments)."""
-        value = str(tok)
-        line = self._base_line - 1 + tok.line
-        col = tok.column - 1
+        return _ref_at(str(tok), self._base_line - 1 + tok.line, tok.column - 1)
 
-        def at(a: int, b: int) -> Range:
-            return Range(Position(line, col + a), Position(line, col + b))
 
-        # (text, start, end, kind): kind "s" string, "n" number, "w" name, or the punctuation itself
-        pieces = [(m.group(), m.start(), m.end()) for m in _REF_PIECE.finditer(value)]
-        kinds = [_PIECE_KIND.get(t[0], "w") for t, _, _ in pieces]
-        name, _, name_end = pieces[0]
-        fields: dict = {}
-        after, after_ranges, args, arg_ranges, positional, positional_ranges = [], [], [], [], [], []
-        i, n = 2, len(pieces) - 2  # after the name and '(', before the closing ')' and ':'
-        while i < n:
-            kind = kinds[i]
-            text, a, b = pieces[i]
-            if kind == "w":
-                if text == "id":  # id = "x"
-                    s, sa, sb = pieces[i + 2]
-                    fields["id"], fields["id_range"] = _unquote(s), at(sa, sb)
-                    i += 3
-                elif text == "sync":  # sync ( n )
-                    fields["sync"] = int(pieces[i + 2][0])
-                    fields["sync_range"] = at(a, pieces[i + 3][2])
-                    i += 4
-                elif text == "after":  # after ( "x" , ... )
-                    i += 2
-                    while kinds[i] != ")":
-                        if kinds[i] == "s":
-                            t, va, vb = pieces[i]
-                            after.append(_unquote(t))
-                            after_ranges.append(at(va, vb))
-                        i += 1
-                    i += 1
-                elif text == "args":  # args = value | args = ( value , ... )
-                    i += 2
-                    if kinds[i] == "(":
-                        i += 1
-                        while kinds[i] != ")":
-                            if kinds[i] in "sn":
-                                t, va, vb = pieces[i]
-                                args.append(_unquote(t) if kinds[i] == "s" else t)
-                                arg_ranges.append(at(va, vb))
-                            i += 1
-                    else:
+_LINE_PATTERNS: tuple[re.Pattern, re.Pattern, re.Pattern] | None = None
+
+
+def _line_patterns() -> tuple[re.Pattern, re.Pattern, re.Pattern]:
+    """COMPOSITE_LINE, TASK_LINE and REF_LINE as the grammar defines them (from lark's own terminals),
+    after a line's indentation, the token in group 1."""
+    global _LINE_PATTERNS
+    if _LINE_PATTERNS is None:
+        lark, _ = _parser()
+        _LINE_PATTERNS = tuple(re.compile(r"[ \t\f]*(" + lark.get_terminal(name).pattern.to_regexp() + ")")
+                               for name in ("COMPOSITE_LINE", "TASK_LINE", "REF_LINE"))
+    return _LINE_PATTERNS
+
+
+def _scanned_head(m: re.Match, line: layout.Line) -> tuple[str, Range, tuple[Parameter, ...]]:
+    """Name, name range and parameters of a COMPOSITE_LINE or TASK_LINE matched in group 1 of `m`
+    (what `_unfold` makes of the token)."""
+    h = _HEAD_LINE.match(m.group(1))
+    number = line.number
+    col = m.start(1) - line.start
+    name_range = Range(Position(number, col + h.start(2)), Position(number, col + h.end(2)))
+    c0 = col + h.start(3)
+    params = tuple(Parameter(p.group(), Range(Position(number, c0 + p.start()), Position(number, c0 + p.end())))
+                   for p in _PARAM_NAME.finditer(h.group(3)))
+    return h.group(2), name_range, params
+
+
+def _start_line(c: CompositeTask) -> int:
+    return c.range.start.line
+
+
+def _blank_blocks(text: str, lines: list[layout.Line], blocks) -> str | None:
+    """`text` with the lines of `blocks` ((first, last line, _) each) turned into spaces (same length
+    and line breaks), or None when nothing but blank lines would remain (nothing for lark to read)."""
+    pieces, pos = [], 0
+    for first, last, _ in blocks:
+        start, end = lines[first].start, lines[last].end
+        pieces.append(text[pos:start])
+        pieces.append(_NOT_NEWLINE.sub(_spaces, text[start:end]))
+        pos = end
+    pieces.append(text[pos:])
+    out = "".join(pieces)
+    return out if _CONTENT.search(out) is not None else None
+
+
+_NOT_NEWLINE = re.compile(r"[^\n]+")
+_CONTENT = re.compile(r"^[ \t\f]*[^ \t\f\r\n#]", re.M)
+
+
+def _spaces(m: re.Match) -> str:
+    return " " * len(m.group())
+
+
+def _ref_at(value: str, line: int, col: int) -> ActionRef:
+    """The ActionRef of the text `value` of a REF_LINE token starting at (`line`, `col`) in the document
+    (`_Builder._ref_line`; `_Builder._scan_composites` reads well-formed task lines without lark)."""
+
+    def at(a: int, b: int) -> Range:
+        return Range(Position(line, col + a), Position(line, col + b))
+
+    # (text, start, end, kind): kind "s" string, "n" number, "w" name, or the punctuation itself
+    pieces = [(m.group(), m.start(), m.end()) for m in _REF_PIECE.finditer(value)]
+    kinds = [_PIECE_KIND.get(t[0], "w") for t, _, _ in pieces]
+    name, _, name_end = pieces[0]
+    fields: dict = {}
+    after, after_ranges, args, arg_ranges, positional, positional_ranges = [], [], [], [], [], []
+    i, n = 2, len(pieces) - 2  # after the name and '(', before the closing ')' and ':'
+    while i < n:
+        kind = kinds[i]
+        text, a, b = pieces[i]
+        if kind == "w":
+            if text == "id":  # id = "x"
+                s, sa, sb = pieces[i + 2]
+                fields["id"], fields["id_range"] = _unquote(s), at(sa, sb)
+                i += 3
+            elif text == "sync":  # sync ( n )
+                fields["sync"] = int(pieces[i + 2][0])
+                fields["sync_range"] = at(a, pieces[i + 3][2])
+                i += 4
+            elif text == "after":  # after ( "x" , ... )
+                i += 2
+                while kinds[i] != ")":
+                    if kinds[i] == "s":
                         t, va, vb = pieces[i]
-                        args.append(_unquote(t) if kinds[i] == "s" else t)
-                        arg_ranges.append(at(va, vb))
+                        after.append(_unquote(t))
+                        after_ranges.append(at(va, vb))
                     i += 1
+                i += 1
+            elif text == "args":  # args = value | args = ( value , ... )
+                i += 2
+                if kinds[i] == "(":
+                    i += 1
+                    while kinds[i] != ")":
+                        if kinds[i] in "sn":
+                            t, va, vb = pieces[i]
+                            args.append(_unquote(t) if kinds[i] == "s" else t)
+                            arg_ranges.append(at(va, vb))
+                        i += 1
                 else:
-                    positional.append(text)
-                    positional_ranges.append(at(a, b))
-                    i += 1
-            elif kind in "sn":
-                args.append(_unquote(text) if kind == "s" else text)
-                arg_ranges.append(at(a, b))
+                    t, va, vb = pieces[i]
+                    args.append(_unquote(t) if kinds[i] == "s" else t)
+                    arg_ranges.append(at(va, vb))
                 i += 1
-            else:  # ','
+            else:
+                positional.append(text)
+                positional_ranges.append(at(a, b))
                 i += 1
-        return ActionRef(name, at(0, len(value)), at(0, name_end), after=tuple(after),
-                         after_ranges=tuple(after_ranges), args=tuple(args), arg_ranges=tuple(arg_ranges),
-                         positional=tuple(positional), positional_ranges=tuple(positional_ranges),
-                         args_range=at(pieces[1][1], pieces[-2][2]), **fields)
+        elif kind in "sn":
+            args.append(_unquote(text) if kind == "s" else text)
+            arg_ranges.append(at(a, b))
+            i += 1
+        else:  # ','
+            i += 1
+    return ActionRef(name, at(0, len(value)), at(0, name_end), after=tuple(after),
+                     after_ranges=tuple(after_ranges), args=tuple(args), arg_ranges=tuple(arg_ranges),
+                     positional=tuple(positional), positional_ranges=tuple(positional_ranges),
+                     args_range=at(pieces[1][1], pieces[-2][2]), **fields)
 
 
 # The pieces of a REF_LINE token (already known to be well formed): strings, numbers, names, punctuation.

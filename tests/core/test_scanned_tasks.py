@@ -1,0 +1,91 @@
+"""Composite tasks of the regular task-file shape are read without lark (parser._Builder._scan_composites):
+the model and diagnostics are exactly those of the token-by-token grammar (parser._FAST_REFS off), on
+documents mixing robots and composite tasks with random indentation, blank and comment lines, line
+endings and damaged lines."""
+
+from __future__ import annotations
+
+import os
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from tdl_core import parse_document
+from tdl_core import parser as tdl_parser
+
+from test_fast_paths import header, ref_line
+
+EXAMPLES = int(os.environ.get("TDL_HYPOTHESIS_EXAMPLES", "200"))
+SETTINGS = settings(max_examples=EXAMPLES, deadline=None, derandomize=not os.environ.get("TDL_HYPOTHESIS_RANDOM"),
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+INDENTS = st.sampled_from(["", " ", "  ", "    ", "\t", "\t\t", "        ", "  \t", "\f    ", "   "])
+CLEAN_REF = st.sampled_from(['goTo(lat, lng):', 'pick("a", id="x"):', 'scan(sync(1), after("x")):  # c',
+                             'wait():', 'go( args = ( "a" , 2 ) ) :'])
+
+
+@st.composite
+def mixed_file(draw) -> str:
+    unit = draw(st.sampled_from(["    ", "\t", "  "]))
+    base = draw(st.sampled_from(["", "", "", "  "]))
+    out = []
+    for _ in range(draw(st.integers(1, 4))):
+        if draw(st.integers(0, 3)) == 0:
+            out += [base + "robot r:", base + unit + "simpleAction goTo(lat, lng):", base + unit * 2 + "pass"]
+        else:
+            out.append(base + draw(st.one_of(st.just("compositeTask c(lat, lng):"), header("compositeTask"))))
+            task_indent = draw(st.one_of(st.just(base + unit), INDENTS))
+            for _ in range(draw(st.integers(1, 3))):
+                out.append(task_indent + draw(st.one_of(st.just("task t():"), header("task"))))
+                ref_indent = draw(st.one_of(st.just(task_indent + unit), INDENTS))
+                for _ in range(draw(st.integers(0, 3))):
+                    indent = draw(st.one_of(st.just(ref_indent), st.just(ref_indent), INDENTS))
+                    out.append(indent + draw(st.one_of(CLEAN_REF, ref_line())))
+                    if draw(st.integers(0, 5)) == 0:
+                        out.append(draw(st.sampled_from(["", "   ", "# note", indent + "# note", "\t"])))
+        if draw(st.booleans()):
+            out.append("")
+    newline = draw(st.sampled_from(["\n", "\r\n"]))
+    return newline.join(out) + draw(st.sampled_from(["\n", "", newline + "# end", newline + "   "]))
+
+
+def _both(text: str):
+    fast = parse_document("t.tdl", text)
+    tdl_parser._FAST_REFS = False
+    try:
+        slow = parse_document("t.tdl", text)
+    finally:
+        tdl_parser._FAST_REFS = True
+    return fast, slow
+
+
+@SETTINGS
+@given(text=mixed_file())
+def test_scanned_composite_tasks_change_nothing(text):
+    fast, slow = _both(text)
+    assert fast.composite_tasks == slow.composite_tasks
+    assert fast.robots == slow.robots
+    assert fast.diagnostics == slow.diagnostics
+
+
+def test_a_task_file_is_read_without_lark(monkeypatch):
+    """The test above compares two different readers: a regular task file never reaches lark."""
+    text = ('# tasks\ncompositeTask c(lat, lng):\n    task t():\n        goTo(lat, lng, id="a"):\n\n'
+            '        scan():  # x\n    task u():\n\t\tpick("b", after("a")):\n')
+    calls = []
+    real = tdl_parser._parse_fragment
+    monkeypatch.setattr(tdl_parser, "_parse_fragment", lambda *a, **k: calls.append(a) or real(*a, **k))
+    doc = parse_document("t.tdl", text)
+    assert calls == [] and not doc.diagnostics
+    (c,) = doc.composite_tasks
+    assert [t.name for t in c.tasks] == ["t", "u"] and [len(t.actions) for t in c.tasks] == [2, 1]
+    assert (c.range.start.line, c.range.end.line, c.range.end.column) == (1, 7, 24)
+    fast, slow = _both(text)
+    assert fast == slow
+
+
+def test_an_irregular_block_goes_to_lark(monkeypatch):
+    """A reference indented unlike its task's others: lark reads that file (and reports the layout)."""
+    text = "compositeTask c():\n    task t():\n        goTo():\n          pick():\n"
+    fast, slow = _both(text)
+    assert fast == slow and [d.code for d in fast.diagnostics] == ["TDL002"]
