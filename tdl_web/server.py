@@ -286,6 +286,8 @@ class Server:
         kind, id = m["type"], m["id"]
         if kind in api.CONTROL and not c.control:
             raise api.ApiError("unauthorized", f"{kind} needs the server's token: send hello with it first", id)
+        if kind in api.CONTROL and self.ros is None:
+            raise api.ApiError("no_ros", "this server is not connected to the robots (started with --no-ros)", id)
         if kind == "hello":
             if m["token"] is not None:
                 if not secrets.compare_digest(m["token"].encode(), self.token.encode()):
@@ -350,8 +352,6 @@ class Server:
         self.reply(c, api.message("reply", id=m["id"], ok=True, mission=mid, composite_tasks=msg["composite_tasks"]))
 
     def _publish(self, msg: dict) -> None:
-        if self.ros is None:
-            raise api.ApiError("no_ros", "this server is not connected to the robots")
         self.ros.publish(msg)
 
     # ------------------------------------------------------------------ HTTP

@@ -2,7 +2,7 @@
 import L from "leaflet";
 import "leaflet/dist/leaflet.css";
 
-const STATE_COLORS = { idle: "#2a7d3b", busy: "#2356c5", starting: "#b08900", error: "#c0392b", offline: "#888" };
+const STATE_COLORS = { idle: "#ffd23f", busy: "#2f6bff", starting: "#ff9f1c", error: "#e0201b", offline: "#9a9a9a" };
 const TRAIL = 300; // positions kept per robot
 
 export function stateColor(state) {
@@ -38,9 +38,9 @@ export class MissionMap {
       let m = this.robots.get(r.name);
       if (!m) {
         m = {
-          trail: L.polyline([], { color: "#333", weight: 1.5, opacity: 0.5, interactive: false }).addTo(this.map),
+          trail: L.polyline([], { color: "#fff", weight: 1.5, opacity: 0.7, interactive: false }).addTo(this.map),
           heading: L.polyline([ll, ll], { color: "#111", weight: 3, interactive: false }).addTo(this.map),
-          dot: L.circleMarker(ll, { radius: 8, weight: 2, color: "#fff", fillOpacity: 0.95 }).addTo(this.map),
+          dot: L.circleMarker(ll, { radius: 8, weight: 2, color: "#111", fillOpacity: 0.95, className: "robot-marker" }).addTo(this.map),
           points: [],
         };
         m.dot.bindTooltip("", { permanent: true, direction: "right", offset: [8, 0], className: "robot-label" });
@@ -48,6 +48,7 @@ export class MissionMap {
       }
       m.dot.setLatLng(ll);
       m.dot.setStyle({ fillColor: stateColor(r.state) });
+      m.dot.getElement()?.setAttribute("data-robot", r.name);
       m.dot.setTooltipContent(`${r.name}${r.kind ? " (" + r.kind + ")" : ""}`);
       const last = m.points[m.points.length - 1];
       if (!last || last[0] !== ll[0] || last[1] !== ll[1]) {
@@ -104,7 +105,7 @@ export class MissionMap {
     this.lines.clearLayers();
     for (const m of missions) {
       for (const c of m.composites) {
-        if (c.lat == null || c.lng == null) continue;
+        if (c.lat == null || c.lng == null || m.status !== "running") continue;
         const key = `${m.id}/${c.id}`;
         keep.add(key);
         let mk = this.live.get(key);
@@ -115,7 +116,6 @@ export class MissionMap {
           this.live.set(key, mk);
         }
         mk.setIcon(taskIcon(color));
-        if (m.status !== "running") continue;
         for (const t of c.tasks) {
           if (!t.robot || !["awarded", "running"].includes(t.status)) continue;
           const at = this.robotPosition(t.robot);
