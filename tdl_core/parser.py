@@ -695,11 +695,14 @@ class _Builder:
         return self._code_lines(first, last, language)
 
     def _code_lines(self, first: int, last: int, language: str) -> CodeBlock:
-        start = self.index.line_starts[first]
+        starts = self.index.line_starts
+        start = starts[first]
         end = self.index.line_end(last)
         raw = self.text[start:end]  # the source, less any stray line blanked by the recovery
         dedented, stripped = dedent(raw)
-        return CodeBlock(language, raw, dedented, self.index.range(start, end), first, stripped)
+        # (the range of offsets start..end: line starts are distinct, so no search is needed)
+        rng = Range(Position(first, 0), Position(last, end - starts[last]))
+        return CodeBlock(language, raw, dedented, rng, first, stripped)
 
     def _composite(self, item: Tree) -> CompositeTask:
         head = _unfold(item.children[0])
@@ -932,11 +935,27 @@ def _unquote(tok: Token) -> str:
     return s
 
 
+_BLANK_OR_TRAILING = re.compile(r"^[^\S\n]*$|[^\S\n]$", re.M)  # a blank line, or whitespace at a line's end
+
+
 def dedent(raw: str) -> tuple[str, tuple[int, ...]]:
     """Remove a block's common indentation. Returns the text and, per line, how many characters were
     removed. Blank lines become empty. If every line shares the same literal prefix (the usual case:
     all tabs, or all spaces) exactly that prefix goes, so Python sees the author's own indentation;
     otherwise lines are cut at the smallest visual width."""
+    # The usual block, at C speed: every line starts with the first line's indentation, which is code
+    # (not a comment), and none is blank or ends in whitespace: that prefix is the common one, and
+    # exactly it goes from every line (what the loops below do with such a block).
+    n = len(raw) - len(raw.lstrip(" \t\f"))
+    if ("\r" not in raw and raw[n:n + 1] not in ("#", "") and _BLANK_OR_TRAILING.search(raw) is None
+            and raw.count("\n") == raw.count("\n" + raw[:n])):
+        count = raw.count("\n") + 1
+        return (raw[n:].replace("\n" + raw[:n], "\n") if n else raw), (n,) * count
+    return _dedent_lines(raw)
+
+
+def _dedent_lines(raw: str) -> tuple[str, tuple[int, ...]]:
+    """`dedent` line by line (any block)."""
     lines = raw.split("\n")
     lines = [ln[:-1] if ln.endswith("\r") else ln for ln in lines]
     content = [ln for ln in lines if ln.strip()]

@@ -89,3 +89,14 @@ def test_an_irregular_block_goes_to_lark(monkeypatch):
     text = "compositeTask c():\n    task t():\n        goTo():\n          pick():\n"
     fast, slow = _both(text)
     assert fast == slow and [d.code for d in fast.diagnostics] == ["TDL002"]
+
+
+CODE_CHARS = st.sampled_from(["    ", "\t", " ", "x", "#", "\n", "\n", "\r", "\f", "\v", "\x1c", "\xa0", "\u2003", "é", ""])
+
+
+@SETTINGS
+@given(raw=st.lists(CODE_CHARS, max_size=30).map("".join))
+def test_dedent_fast_path_is_the_line_by_line_one(raw):
+    assert tdl_parser.dedent(raw) == tdl_parser._dedent_lines(raw)
+    indented = "\n".join("\t" + ln for ln in raw.split("\n"))
+    assert tdl_parser.dedent(indented) == tdl_parser._dedent_lines(indented)
