@@ -492,31 +492,103 @@ def lint_block(file: str, robot: Robot, block: CodeBlock, action=_UNKNOWN) -> li
     return out
 
 
-_LINTED: dict[str, tuple[Document, list[Diagnostic]]] = {}  # file -> (the document linted, its warnings)
+class _Linted:
+    """What `lint_document` keeps of a file's last lint: the document, its warnings, the warnings of each
+    robot object (an unchanged robot is the same object in the next version: the incremental parser
+    reuses it) and of each block by its text (a block that moved is shifted, not linted again)."""
+
+    __slots__ = ("doc", "out", "robots", "blocks", "pending")
+
+    def __init__(self, doc, out, robots, blocks, pending) -> None:
+        self.doc, self.out, self.robots, self.blocks, self.pending = doc, out, robots, blocks, pending
+
+
+_LINTED: dict[str, _Linted] = {}  # file -> its last lint
+# A document with more Python blocks than this is linted within LINT_BUDGET_S per call (at least one
+# block each time): the blocks left are linted by the next calls (`lint_pending`; the server publishes
+# again until none is left), so that opening a 5 MB file does not wait for 70k pyflakes runs.
+LINT_BUDGETED_BLOCKS = 300
+LINT_BUDGET_S = 0.5
+
+
+def _python_blocks(robot: Robot):
+    if robot.setup is not None:
+        yield robot.setup, None
+    for a in robot.simple_actions:
+        if a.code is not None:
+            yield a.code, a
+    for n in robot.ros_nodes:
+        if n.code is not None:
+            yield n.code, None
+
+
+def _shift_lines(diags: list[Diagnostic], dl: int) -> list[Diagnostic]:
+    return [Diagnostic(d.code, d.severity, d.message, d.file,
+                       Range(Position(d.range.start.line + dl, d.range.start.column),
+                             Position(d.range.end.line + dl, d.range.end.column))) for d in diags]
 
 
 def lint_document(doc: Document | None) -> list[Diagnostic]:
-    """TDL204 warnings of every Python block of a document (remembered for the document object: a
-    publish after an edit elsewhere costs nothing here)."""
+    """TDL204 warnings of every Python block of a document. Remembered for the document object (a
+    publish after an edit elsewhere costs nothing here), for each robot object and for each block's
+    text, inputs and line (typing in one action lints that action only). A large document may come
+    back incomplete: see LINT_BUDGETED_BLOCKS and `lint_pending`."""
     if doc is None:
         return []
+    import time
+
     cached = _LINTED.get(doc.file)
-    if cached is not None and cached[0] is doc:
-        return cached[1]
-    out = []
+    if cached is not None and cached.doc is doc and not cached.pending:
+        return cached.out
+    old_robots = cached.robots if cached is not None else {}
+    old_blocks = cached.blocks if cached is not None else {}
+    robots: dict[int, tuple[Robot, list[Diagnostic]]] = {}
+    blocks: dict[tuple, tuple[int, list[Diagnostic]]] = {}
+    deadline = None
+    if sum(len(r.simple_actions) + len(r.ros_nodes) + 1 for r in doc.robots) > LINT_BUDGETED_BLOCKS:
+        deadline = time.monotonic() + LINT_BUDGET_S
+    linted = 0
+    pending = False
+    out: list[Diagnostic] = []
     for robot in doc.robots:
-        if robot.setup is not None:
-            out.extend(lint_block(doc.file, robot, robot.setup, None))
-        for a in robot.simple_actions:
-            if a.code is not None:
-                out.extend(lint_block(doc.file, robot, a.code, a))
-        for n in robot.ros_nodes:
-            if n.code is not None:
-                out.extend(lint_block(doc.file, robot, n.code, None))
+        hit = old_robots.get(id(robot))
+        if hit is not None and hit[0] is robot:
+            robots[id(robot)] = hit
+            out.extend(hit[1])
+            continue
+        mine: list[Diagnostic] = []
+        complete = True
+        known: dict[str, frozenset[str] | None] = {}
+        for block, action in _python_blocks(robot):
+            kind = "setup" if block is robot.setup else "action" if action is not None else "node"
+            if kind not in known:
+                known[kind] = known_names(robot, kind)
+            key = (kind, block.text, known[kind], action.name if action is not None else None,
+                   tuple(p.name for p in action.parameters) if action is not None else ())
+            entry = blocks.get(key) or old_blocks.get(key)
+            if entry is None:
+                if deadline is not None and linted and time.monotonic() > deadline:
+                    complete, pending = False, True
+                    continue
+                linted += 1
+                entry = (block.first_line, lint_block(doc.file, robot, block, action))
+            blocks[key] = entry
+            first, diags = entry
+            if diags and first != block.first_line:
+                diags = _shift_lines(diags, block.first_line - first)
+            mine.extend(diags)
+        if complete:
+            robots[id(robot)] = (robot, mine)
+        out.extend(mine)
     if len(_LINTED) > 64:
         _LINTED.clear()
-    _LINTED[doc.file] = (doc, out)
+    _LINTED[doc.file] = _Linted(doc, out, robots, blocks, pending)
     return out
+
+
+def lint_pending(files) -> bool:
+    """Whether the last lint of one of `files` stopped at its budget (a later call goes on)."""
+    return any(c.pending for f in files if (c := _LINTED.get(f)) is not None)
 
 
 def available() -> bool:

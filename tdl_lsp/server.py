@@ -44,6 +44,8 @@ IDLE_GC_S = 2.0
 # first time the server is idle (IDLE_GC_S without an edit) with robots indexed, so that neither
 # start-up nor typing competes with it (a code-block request before that loads it itself).
 FULL_GC_S = 30.0
+# The next round of a large document's Python warnings (python_code.LINT_BUDGET_S) after a publish.
+LINT_AGAIN_S = 0.05
 
 
 class TdlServer(LanguageServer):
@@ -91,6 +93,7 @@ class TdlServer(LanguageServer):
                 if self._refresh_supported():
                     self.workspace_diagnostic_refresh(None)
                 self.settle()
+                self._lint_again()
                 return
             # The documents just edited are always published (with their version), even when their
             # diagnostics did not change: the client learns they are current for that version, and
@@ -101,6 +104,12 @@ class TdlServer(LanguageServer):
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
         self.settle()
+        self._lint_again()
+
+    def _lint_again(self) -> None:
+        if self._pending is None and python_code.lint_pending(self.state.open):
+            # A large document's Python warnings are linted a budget at a time: publish again soon.
+            self.schedule(delay=LINT_AGAIN_S)
 
     def _warm_up(self) -> None:
         try:

@@ -7,6 +7,7 @@ columns) is converted here, once, at the edge.
 
 from __future__ import annotations
 
+import gc
 import logging
 import os
 from pathlib import Path
@@ -56,6 +57,7 @@ class Lines:
     def __init__(self, text: str, encoding: str = "utf-16") -> None:
         self.index = LineIndex(text)
         self.encoding = encoding
+        self.ascii = text.isascii()  # then every column is its own UTF-16 (and UTF-8) column
 
     def _line(self, n: int) -> str:
         return self.index.line_text(n)
@@ -107,6 +109,9 @@ class ServerState:
         # uri (or "*": the workspace checks) -> an internal error met while checking it; published as
         # one more diagnostic, so that a crash is never silent (see `internal_error_diagnostic`)
         self.internal_errors: dict[str, str] = {}
+        # id -> (core diagnostic, its LSP form) of the last publish, and of the one being made
+        self._converted: dict[int, tuple[Diagnostic, lsp.Diagnostic]] = {}
+        self._converting: dict[int, tuple[Diagnostic, lsp.Diagnostic]] = {}
 
     @property
     def ws(self) -> Workspace:
@@ -115,13 +120,21 @@ class ServerState:
         of keystrokes is parsed once, not once per keystroke."""
         if self._pending:
             pending, self._pending = self._pending, {}
-            for uri, text in pending.items():
-                try:
-                    self._ws.set_document(uri, text)
-                    self.internal_errors.pop(uri, None)
-                except Exception as e:  # noqa: BLE001 - a bug in the core: say so in the document
-                    log.exception("checking %s failed", uri)
-                    self.internal_errors[uri] = f"{type(e).__name__}: {e}"
+            # Parsing allocates what it keeps: a collection during it frees nothing, and the full ones
+            # a growing heap triggers made a 5 MB document superlinear (the publish's settle collects).
+            collecting = gc.isenabled()
+            gc.disable()
+            try:
+                for uri, text in pending.items():
+                    try:
+                        self._ws.set_document(uri, text)
+                        self.internal_errors.pop(uri, None)
+                    except Exception as e:  # noqa: BLE001 - a bug in the core: say so in the document
+                        log.exception("checking %s failed", uri)
+                        self.internal_errors[uri] = f"{type(e).__name__}: {e}"
+            finally:
+                if collecting:
+                    gc.enable()
         return self._ws
 
     # ----- documents
@@ -217,7 +230,22 @@ class ServerState:
             self.remove(uri)
 
     # ----- diagnostics
-    def lsp_diagnostic(self, d: Diagnostic, lines: Lines) -> lsp.Diagnostic:
+    def lsp_diagnostic(self, d: Diagnostic, lines: Lines, reuse: bool = False) -> lsp.Diagnostic:
+        """`d` for the client. Without related places, in an ASCII text, the result depends on `d` alone:
+        with `reuse` (the publishes) it is kept for the same Diagnostic object (the parser and the checks
+        hand out the same objects for what an edit did not touch), so that a keystroke in a file with
+        60k diagnostics converts the few that changed, not all of them."""
+        if reuse and lines.ascii and not d.related:
+            hit = self._converted.get(id(d))
+            if hit is not None and hit[0] is d:
+                self._converting[id(d)] = hit
+                return hit[1]
+            out = self._lsp_diagnostic(d, lines)
+            self._converting[id(d)] = (d, out)
+            return out
+        return self._lsp_diagnostic(d, lines)
+
+    def _lsp_diagnostic(self, d: Diagnostic, lines: Lines) -> lsp.Diagnostic:
         related = None
         if d.related:
             related = [lsp.DiagnosticRelatedInformation(
@@ -274,6 +302,7 @@ class ServerState:
         """Diagnostics of every file whose set differs from what was last published, and of the
         files in `force` in any case."""
         out = {}
+        self._converting = {}
         all_diags = self._all_diagnostics()
         for uri, diags in all_diags.items():
             diags = self.file_diagnostics(uri, diags)
@@ -284,9 +313,11 @@ class ServerState:
             if self.published.get(uri) != key or uri in force:
                 self.published[uri] = key
                 lines = self.lines(uri)
-                out[uri] = [self.lsp_diagnostic(d, lines) for d in diags]
+                out[uri] = [self.lsp_diagnostic(d, lines, True) for d in diags]
         for uri in list(self.published):
             if uri not in all_diags:
                 del self.published[uri]
                 out[uri] = []
+        # What this publish converted is what the next one may reuse.
+        self._converted, self._converting = self._converting, {}
         return out
