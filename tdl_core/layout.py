@@ -270,61 +270,115 @@ _ACTION_HEADER_RE = re.compile(
     r"[ \t\f]*simpleAction[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]*\([ \t]*(?:[A-Za-z_][A-Za-z0-9_]*"
     r"(?:[ \t]*,[ \t]*[A-Za-z_][A-Za-z0-9_]*)*(?:[ \t]*,)?[ \t]*)?\)[ \t]*(:)[ \t\f\r]*(?:#[^\n]*)?")
 CUT_MARK = "\x01"
+_ROBOT_HEAD_RE = re.compile(r"[ \t\f]*robot[ \t\f]")  # a line the grammar can only read as a robot's header
+_NOT_NEWLINE = re.compile(r"[^\n]")
 """What `skeleton(..., cut_actions=True)` writes in place of the ':' of a simple action whose whole code
 block it blanked (the grammar's SA_SKIP: header and block in one token)."""
 
 
-def skeleton(text: str, lines: list[Line], cut_actions: bool = False
-             ) -> tuple[str, list[Line], dict[int, int], dict[int, tuple[int, int]]]:
-    """`text` with every line of a code block but its last replaced by spaces, its lines with those
-    marked blank, and {last code line: first code line} of each block so cut: the same length,
-    offsets and line breaks, but the parser reads one code line per block instead of all of them (in
-    a robot file most lines are Python). The model is unchanged: a code block is cut from the original
-    text between its first code line (from the map) and its last, and the grammar never looks at the
-    lines in between; the last line, kept, ends the block's range and its elements'.
+def skeleton(text: str, lines: list[Line], cut_actions: bool = False, lift_base: int | None = None
+             ) -> tuple[str, dict[int, int], dict[int, tuple[int, int]], dict[int, list[int]]]:
+    """`text` with every line of a code block but its last replaced by spaces, and {last code line:
+    first code line} of each block so cut: the same length, offsets and line breaks, but the parser
+    reads one code line per block instead of all of them (in a robot file most lines are Python). The
+    model is unchanged: a code block is cut from the original text between its first code line (from
+    the map) and its last, and the grammar never looks at the lines in between; the last line, kept,
+    ends the block's range and its elements'. (Comment lines between code lines are blanked too: to
+    the grammar a blank line and a comment line are the same.)
 
     With `cut_actions` (the caller makes sure `text` holds no CUT_MARK), a well-formed simple action
-    loses its last code line too, and its header's ':' becomes CUT_MARK; the last map returned gives
-    {header line: (first, last code line)} of those."""
-    blanked: list[int] = []
+    loses its last code line too, and its header's ':' becomes CUT_MARK; the third value returned gives
+    {header line: (first, last code line)} of those.
+
+    With `lift_base` too (the document's base indentation, see `document_base`), such an action is
+    blanked whole, header included, where that cannot change how the rest reads: inside a block whose
+    header is a `robot` line at the base indentation, with no line under it indented less than its
+    first member, the action's header at that member indentation, and at least one other member of the
+    robot left (the grammar needs one); any top-level line not at the base indentation lifts nothing
+    in the whole text. The last value returned gives {robot header line: [header lines of its actions
+    so lifted]}: the parser builds those actions itself."""
     first_of: dict[int, int] = {}
     cut: dict[int, tuple[int, int]] = {}
-    marks: list[int] = []
+    spans: list[tuple[int, int, int]] = []  # (start, end, kind): 0 blank, 1 cut mark, 2 header of a lifted action
+    lifted: dict[int, list[int]] = {}
+    lift = cut_actions and lift_base is not None
+    # the robot being read, for lifting: [header line, member indentation, lifting allowed, members, candidates]
+    group: list | None = None
+
+    def close(group: list | None) -> None:
+        if group is not None and group[2] and group[4]:
+            candidates = group[4]
+            if group[3] == len(candidates):  # every member would go: keep the first for the grammar
+                candidates = candidates[1:]
+            if candidates:
+                lifted[group[0]] = candidates
+
     i, n = 0, len(lines)
     while i < n:
         ln = lines[i]
         i += 1
         if ln.blank:
             continue
+        if lift:
+            indent = ln.indent
+            if indent <= lift_base:
+                close(group)
+                if indent != lift_base:
+                    lift, group = False, None
+                    lifted.clear()
+                else:
+                    group = [ln.number, None, _ROBOT_HEAD_RE.match(text, ln.start, ln.end) is not None, 0, []]
+            elif group is None:
+                lift = False
+            else:
+                if group[1] is None:
+                    group[1] = indent
+                if indent == group[1]:
+                    group[3] += 1
+                elif indent < group[1]:
+                    group[2] = False
         m = _CODE_HEADER_RE.match(text, ln.start, ln.end)
         if m is None or m.end() != ln.end:
             continue
-        run = []
+        run_first = run_last = None
+        count = 0
         while i < n and (lines[i].blank or lines[i].indent > ln.indent):
             if not lines[i].blank:
-                run.append(lines[i].number)
+                if run_first is None:
+                    run_first = lines[i].number
+                run_last = lines[i].number
+                count += 1
             i += 1
-        action = _ACTION_HEADER_RE.match(text, ln.start, ln.end) if cut_actions and run else None
+        action = _ACTION_HEADER_RE.match(text, ln.start, ln.end) if cut_actions and count else None
         if action is not None and action.end() == ln.end:
-            blanked.extend(run)
-            marks.append(action.start(1))
-            cut[ln.number] = (run[0], run[-1])
-        elif len(run) > 1:
-            blanked.extend(run[:-1])
-            first_of[run[-1]] = run[0]
-    if not blanked:
-        return text, lines, first_of, cut
+            spans.append((action.start(1), ln.number, 1))
+            spans.append((lines[run_first].start, lines[run_last].end, 0))
+            cut[ln.number] = (run_first, run_last)
+            if lift and group is not None and ln.indent == group[1]:
+                group[4].append(ln.number)
+        elif count > 1:
+            spans.append((lines[run_first].start, lines[run_last].start - 1, 0))  # up to the last line's '\n'
+            first_of[run_last] = run_first
+    if lift:
+        close(group)
+    if not spans:
+        return text, first_of, cut, lifted
     pieces, pos = [], 0
-    new_lines = list(lines)
-    edits = sorted([(lines[k].start, lines[k].end, k) for k in blanked] + [(at, at + 1, None) for at in marks])
-    for start, end, k in edits:
-        pieces.append(text[pos:start])
-        if k is None:
+    lifted_lines = {h for hs in lifted.values() for h in hs}
+    for start, end, kind in spans:
+        if kind == 1:
+            if end in lifted_lines:  # blank the header line whole (its code lines follow as a span)
+                ln = lines[end]
+                pieces.append(text[pos:ln.start])
+                pieces.append(" " * (ln.end - ln.start))
+                pos = ln.end
+                continue
+            pieces.append(text[pos:start])
             pieces.append(CUT_MARK)
-        else:
-            pieces.append(" " * (end - start))
-            ln = lines[k]
-            new_lines[k] = Line(ln.number, ln.start, ln.end, 0, True, True)
+            pos = start + 1
+            continue
+        pieces.append(text[pos:start])
+        pieces.append(_NOT_NEWLINE.sub(" ", text[start:end]))
         pos = end
     pieces.append(text[pos:])
-    return "".join(pieces), new_lines, first_of, cut
+    return "".join(pieces), first_of, cut, lifted

@@ -233,6 +233,7 @@ class _Builder:
         self.diagnostics: list[Diagnostic] = []
         self._first_code: dict[int, int] = {}  # last line -> first line of the blocks layout.skeleton cut
         self._cut: dict[int, tuple[int, int]] = {}  # header line -> code lines of the actions it cut whole
+        self._lifted: dict[int, list[int]] = {}  # robot header line -> header lines of the actions it lifted out
         self.base = 0
 
     # ----- positions
@@ -274,7 +275,8 @@ class _Builder:
             text, cut = self.text, False
             if _SKELETON:
                 cut = _FAST_REFS and layout.CUT_MARK not in self.text
-                text, _, self._first_code, self._cut = layout.skeleton(self.text, self.lines, cut)
+                text, self._first_code, self._cut, self._lifted = layout.skeleton(
+                    self.text, self.lines, cut, base if cut else None)
             # Well-formed composite tasks are read without lark (`_scan_composites`) and blanked.
             scanned = self._scan_composites(base) if _FAST_REFS and "compositeTask" in self.text else None
             if scanned:
@@ -290,7 +292,7 @@ class _Builder:
         except _Failure:
             composites.clear()
             self.diagnostics.clear()
-            self._first_code, self._cut = {}, {}  # the recovery reads the real text: every code line is there
+            self._first_code, self._cut, self._lifted = {}, {}, {}  # the recovery reads the real text: every code line is there
             self._blank_stray_lines(base)
             for n, block in enumerate(layout.top_level(self.lines)):
                 if n > 0 and self.lines[block.first].indent != base:
@@ -611,13 +613,15 @@ class _Builder:
         if data == "robot":
             head = item.children[0]
             members = [(self.base, m) for m in item.children[1:]]
+            lifted = self._lifted.get(self._base_line - 1 + head.children[0].line) if self._lifted else None
             robots.append(self._robot_from_parts(str(head.children[1]), self.tok_range(head.children[1]),
-                                                 None, members, self.tree_range(item)))
+                                                 None, members, self.tree_range(item), lifted))
         elif data == "composite_task":
             composites.append(self._composite(item))
 
     def _robot_from_parts(self, name: str, name_range: Range, block: layout.Block | None,
-                          members: list[tuple[int, Tree]], whole: Range | None = None) -> Robot:
+                          members: list[tuple[int, Tree]], whole: Range | None = None,
+                          lifted: list[int] | None = None) -> Robot:
         published: list[PublishedTopic] = []
         setup: CodeBlock | None = None
         actions: list[SimpleAction] = []
@@ -675,7 +679,31 @@ class _Builder:
         rng = whole if whole is not None else self._block_range(block)
         if whole is not None and tail_end is not None:  # the robot's tree ends where its last member's does
             rng = Range(rng.start, tail_end)
+        if lifted:  # actions layout.skeleton took out of lark's text, in their places among the others
+            mine = [self._lifted_action(h, name) for h in lifted]
+            actions.extend(mine)
+            actions.sort(key=_range_start)
+            if mine[-1].range.end > rng.end:
+                rng = Range(rng.start, mine[-1].range.end)
         return Robot(name, self.file, rng, name_range, tuple(published), setup, tuple(actions), tuple(nodes))
+
+    def _lifted_action(self, h: int, robot: str) -> SimpleAction:
+        """The simple action whose header is line `h`, lifted out of lark's text by layout.skeleton:
+        what the SA_SKIP branch of `_robot_from_parts` builds from the same header (the line matched
+        layout's _ACTION_HEADER_RE, as SA_SKIP's does)."""
+        ln = self.lines[h]
+        text = self.text
+        m = _SA_HEAD.match(text, ln.start, ln.end)
+        at = ln.start
+        name_range = Range(Position(h, m.start(2) - at), Position(h, m.end(2) - at))
+        params = tuple(Parameter(p.group(), Range(Position(h, p.start() - at), Position(h, p.end() - at)))
+                       for p in _PARAM_NAME.finditer(text, m.start(3), m.end(3)))
+        start = Position(h, m.start(1) - at)
+        header = Range(start, Position(h, text.find(":", m.end(1)) + 1 - at))
+        first, last = self._cut[h]
+        code = self._code_lines(first, last, "python")
+        end = Position(last, len(self.index.line_text(last).rstrip(" \t\f\r")))
+        return SimpleAction(m.group(2), params, code, Range(start, end), name_range, header, robot)
 
     def _topic(self, t: Tree) -> PublishedTopic:
         name_tok, topic_tok = t.children
@@ -794,6 +822,13 @@ def _scanned_head(m: re.Match, line: layout.Line) -> tuple[str, Range, tuple[Par
     params = tuple(Parameter(p.group(), Range(Position(number, c0 + p.start()), Position(number, c0 + p.end())))
                    for p in _PARAM_NAME.finditer(h.group(3)))
     return h.group(2), name_range, params
+
+
+_SA_HEAD = re.compile(r"[ \t\f]*(simpleAction[ \t]+([A-Za-z_][A-Za-z0-9_]*)[ \t]*\(([^)]*)\))")  # _HEAD_LINE's groups
+
+
+def _range_start(a: SimpleAction) -> Position:
+    return a.range.start
 
 
 def _start_line(c: CompositeTask) -> int:

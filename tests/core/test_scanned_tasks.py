@@ -1,7 +1,9 @@
-"""Composite tasks of the regular task-file shape are read without lark (parser._Builder._scan_composites):
-the model and diagnostics are exactly those of the token-by-token grammar (parser._FAST_REFS off), on
-documents mixing robots and composite tasks with random indentation, blank and comment lines, line
-endings and damaged lines."""
+"""The parser's speed paths that bypass lark change nothing. Composite tasks of the regular task-file
+shape are read without lark (parser._Builder._scan_composites): the model and diagnostics are exactly
+those of the token-by-token grammar (parser._FAST_REFS off), on documents mixing robots and composite
+tasks with random indentation, blank and comment lines, line endings and damaged lines. Well-formed
+simple actions lifted out of lark's text (layout.skeleton's lift_base) give the model of a parse that
+reads every line (parser._SKELETON off). dedent's fast path is its line-by-line one."""
 
 from __future__ import annotations
 
@@ -100,3 +102,35 @@ def test_dedent_fast_path_is_the_line_by_line_one(raw):
     assert tdl_parser.dedent(raw) == tdl_parser._dedent_lines(raw)
     indented = "\n".join("\t" + ln for ln in raw.split("\n"))
     assert tdl_parser.dedent(indented) == tdl_parser._dedent_lines(indented)
+
+
+def _skeleton_both(text: str):
+    cut = parse_document("r.tdl", text)
+    tdl_parser._SKELETON = False
+    try:
+        whole = parse_document("r.tdl", text)
+    finally:
+        tdl_parser._SKELETON = True
+    return cut, whole
+
+
+def test_lifted_actions_keep_their_model():
+    """layout.skeleton lifts well-formed simple actions out of lark's text (the parser builds them):
+    the robot, its actions in order and its range are those of a parse that reads every line."""
+    from tdl_core import layout
+
+    text = ("robot r:\n    simpleAction a(x, y):\n        return x\n    setup:\n        import os\n"
+            "    simpleAction b():  # note\n        pass\n\n# c\n        pass  \n"
+            "robot s:\n\tsimpleAction only():\n\t\tpass\n\tsimpleAction two():\n\t\tpass\n"
+            "robot t:\n    simpleAction x():\n        pass\n  simpleAction y():\n        pass\n")
+    lines = layout.split_lines(text)
+    _, _, cut, lifted = layout.skeleton(text, lines, True, 0)
+    assert lifted == {0: [1, 5], 10: [13]}  # s keeps its first action for the grammar; t is irregular
+    fast, slow = _skeleton_both(text)
+    assert fast == slow
+    assert [a.name for a in fast.robots[0].simple_actions] == ["a", "b"]
+    assert fast.robots[0].range.end == fast.robots[0].simple_actions[-1].range.end
+    for edit in range(len(text)):
+        for damaged in [text[:edit] + text[edit + 1:]] + [text[:edit] + c + text[edit:] for c in " \tx:\n"]:
+            fast, slow = _skeleton_both(damaged)
+            assert fast == slow, repr(damaged)
