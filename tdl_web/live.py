@@ -140,6 +140,7 @@ class Live:
         return {"name": name, "kind": self.kinds.get(name), "state": hb["state"] if r["online"] else "offline",
                 "role": hb.get("role"), "term": hb.get("term"), "position": hb.get("position"), "pose": hb.get("pose"),
                 "assignment": job, "error": hb.get("error"), "age": round(now - r["seen"], 2),
+                "seq": hb["seq"], "stamp": hb["stamp"],
                 "actions": [a["name"] for a in hb.get("actions") or ()]}
 
     def robots_view(self, now: float) -> list[dict]:

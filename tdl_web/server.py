@@ -417,6 +417,7 @@ class Server:
         try:
             async with serve(self.handler, self.host, self.port, process_request=self.process_request,
                              origins=self.origins(), max_size=1 << 20, max_queue=64,
+                             compression=None,  # per-client deflate of every update costs more than it saves here
                              ping_interval=20, ping_timeout=20, server_header="tdl-serve") as server:
                 if ready is not None:
                     ready(self)
