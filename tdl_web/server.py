@@ -306,8 +306,12 @@ class Server:
             msg = P.message("tdl.cancel", mission=m["mission"])
             if m["composite"]:
                 msg["composite"] = m["composite"]
-            if self.live.mission(m["mission"]) is None:
+            known = self.live.mission(m["mission"])
+            if known is None:
                 raise api.ApiError("unknown_mission", f"no mission {m['mission']!r} in the ledger", id)
+            if m["composite"] and m["composite"] not in {c["id"] for c in known["composites"]}:
+                raise api.ApiError("unknown_mission", f"mission {m['mission']!r} has no composite task "
+                                                      f"{m['composite']!r}", id)
             self._publish(msg)
             self._events([{"tag": None, "kind": "control", "mission": m["mission"],
                            "text": f"cancel requested: {m['mission']}" + (f"/{m['composite']}" if m["composite"] else "")}])

@@ -112,6 +112,26 @@ def test_place_preview_start_and_watch_the_thesis_mission_complete_in_a_browser(
             penalty = page.locator("[data-planned='Play_Ball-1']").inner_text()
             assert "defend_goal → turtlebot" in penalty and "shoot_ball → pioneer3at" in penalty  # the nearer team
             assert page.locator("[data-preview=unassigned]").count() == 0
+            # a third task needs two more robots than there are: the preview says why, before Start
+            page.click("#palette li[data-task=Play_Ball]")
+            pt = page.evaluate("tdl.map.toPoint(60.36915, 5.35078)")
+            page.mouse.click(box["x"] + pt["x"], box["y"] + pt["y"])
+            page.locator("[data-planned='Play_Ball-2'] [data-preview=unassigned]").wait_for()
+            why = page.locator("[data-planned='Play_Ball-2'] [data-preview=unassigned]").inner_text()
+            assert "cannot be served" in why and ("robots_assigned_elsewhere" in why or "too_few_robots" in why), why
+            page.click("[data-remove='Play_Ball-2']")
+            until(page, "document.querySelectorAll('[data-preview=unassigned]').length === 0 && "
+                        "document.querySelectorAll('[data-preview=assignment]').length === 4")
+            # drag a placed task: its position follows
+            before = page.locator("[data-planned='Entertain_Humans-1'] .row span").inner_text()
+            marker = page.locator("[data-planned-marker='Entertain_Humans-1']").bounding_box()
+            cx, cy = marker["x"] + marker["width"] / 2, marker["y"] + marker["height"] / 2
+            page.mouse.move(cx, cy)
+            page.mouse.down()
+            page.mouse.move(cx + 10, cy + 4, steps=5)
+            page.mouse.up()
+            until(page, f"document.querySelector(\"[data-planned='Entertain_Humans-1'] .row span\").textContent !== {before!r}")
+            until(page, "document.querySelectorAll('[data-preview=assignment]').length === 4")
             page.click("[data-testid=start]")
             page.wait_for_selector(".mission[data-status=running]", timeout=30_000)
             mid = page.locator(".mission[data-status=running]").first.get_attribute("data-mission")

@@ -80,9 +80,23 @@ def test_a_server_killed_mid_mission_and_restarted_loses_no_event(team):
         assert final["status"] == "completed"
         h = c.request(type="history")["history"]
         assert [(x["id"], x["status"], x["source"]) for x in h] == [("web1", "completed", "web")]
+        # cancel from the web reaches the running action
+        r = c.request(type="submit", composite_tasks=[{"id": "slow", "name": "Long", "lat": 60.0, "lng": 5.0}],
+                      mission="web2")
+        assert r["ok"]
+        end = time.monotonic() + 30
+        while sum(1 for n in team.notes() if n[2] == "start work") < 2 and time.monotonic() < end:
+            time.sleep(0.05)
+        assert c.request(type="cancel", mission="web2", composite="nope")["code"] == "unknown_mission"
+        assert c.request(type="cancel", mission="nothere")["code"] == "unknown_mission"
+        assert c.request(type="cancel", mission="web2")["ok"]
+        c.wait_for(lambda m: any(x["id"] == "web2" and x["status"] == "cancelled" for x in m.get("missions") or ()),
+                   timeout=30)
+        team.wait_note("work cancelled", timeout=10)
     finally:
         assert serve.stop() == 0, serve.output()
     db = connect(team.build / "journal.sqlite")
+    assert db.execute("SELECT status FROM missions WHERE id = 'web2'").fetchone()[0] == "cancelled"
     rows = db.execute("SELECT tag, at, kind, text FROM events WHERE mission = 'web1' AND tag IS NOT NULL").fetchall()
     tags = [r["tag"] for r in rows]
     expected = {e["tag"] for e in mission_events(final, set())}

@@ -25,7 +25,7 @@ if (params.get("token")) {
 
 const state = {
   tasks: [], robots: new Map(), missions: new Map(), planned: [], selected: null, control: false,
-  preview: null, map: null, events: [], seq: 0,
+  preview: null, map: null, events: [], seq: 0, counters: {},
 };
 window.tdl = state; // for tests and the console
 
@@ -90,7 +90,8 @@ function renderPalette() {
 
 function place(lat, lng) {
   if (!state.selected) return;
-  const n = state.planned.filter((p) => p.name === state.selected).length + 1;
+  state.counters[state.selected] = (state.counters[state.selected] || 0) + 1; // ids are never reused
+  const n = state.counters[state.selected];
   state.seq += 1;
   state.planned.push({ key: `p${state.seq}`, id: `${state.selected}-${n}`, name: state.selected, lat, lng });
   planChanged();

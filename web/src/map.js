@@ -86,7 +86,8 @@ export class MissionMap {
     for (const p of planned) {
       let mk = this.planned.get(p.key);
       if (!mk) {
-        mk = L.marker([p.lat, p.lng], { draggable: true, icon: taskIcon("#b3c") }).addTo(this.map);
+        mk = L.marker([p.lat, p.lng], { draggable: true, icon: taskIcon("#b3c", "planned-marker") }).addTo(this.map);
+        mk.getElement()?.setAttribute("data-planned-marker", p.id);
         mk.bindTooltip(p.name, { permanent: true, direction: "top", offset: [0, -8], className: "task-label" });
         mk.on("dragend", () => {
           const ll = mk.getLatLng();
@@ -111,11 +112,11 @@ export class MissionMap {
         let mk = this.live.get(key);
         const color = c.status === "completed" ? "#2a7d3b" : c.status === "running" ? "#2356c5" : c.status === "queued" ? "#b08900" : "#c0392b";
         if (!mk) {
-          mk = L.marker([c.lat, c.lng], { icon: taskIcon(color), interactive: false }).addTo(this.map);
+          mk = L.marker([c.lat, c.lng], { icon: taskIcon(color, "task-marker"), interactive: false }).addTo(this.map);
           mk.bindTooltip(`${c.id}: ${c.name}`, { permanent: true, direction: "top", offset: [0, -8], className: "task-label" });
           this.live.set(key, mk);
         }
-        mk.setIcon(taskIcon(color));
+        mk.setIcon(taskIcon(color, "task-marker"));
         for (const t of c.tasks) {
           if (!t.robot || !["awarded", "running"].includes(t.status)) continue;
           const at = this.robotPosition(t.robot);
@@ -144,9 +145,9 @@ export class MissionMap {
   }
 }
 
-function taskIcon(color) {
+function taskIcon(color, className) {
   return L.divIcon({
-    className: "",
+    className,
     html: `<div style="width:14px;height:14px;transform:rotate(45deg);background:${color};border:2px solid #fff;box-shadow:0 0 2px #000"></div>`,
     iconSize: [14, 14],
     iconAnchor: [7, 7],
