@@ -107,7 +107,10 @@ def field_image(folder: Path) -> dict:
     hl, hw = FIELD_LENGTH / 2 + MARGIN, FIELD_WIDTH / 2 + MARGIN
     south, west = field_to_geo(-hl, -hw)
     north, east = field_to_geo(hl, hw)
+    from .world import M_PER_DEG_LAT
+
     record = {"bounds": [[south, west], [north, east]], "center": list(field_to_geo(0.0, 0.0)),
+              "m_per_deg_lat": M_PER_DEG_LAT,  # field (x east, y north, metres) -> geo about the centre
               "size_m": [2 * hl, 2 * hw], "pixels": [c.w, c.h]}
     (folder / "field.json").write_text(json.dumps(record, indent=1))
     return record

@@ -15,7 +15,7 @@ import uuid
 
 
 class RosBridge:
-    def __init__(self, on_message) -> None:
+    def __init__(self, on_message, on_ball=None) -> None:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -36,6 +36,11 @@ class RosBridge:
             latched, _, sub_depth = TOPICS[topic]
             self.node.create_subscription(String, topic, lambda m, t=topic: on_message(t, m.data),
                                           _qos(latched, sub_depth))
+        if on_ball is not None:  # the simulated ball (tdl sim), in the field frame
+            from nav_msgs.msg import Odometry
+
+            self.node.create_subscription(Odometry, "/sim/ball", lambda m: on_ball(m.pose.pose.position.x,
+                                                                                   m.pose.pose.position.y), 10)
         self.stopping = threading.Event()
         self.thread = threading.Thread(target=self._spin, name="tdl-serve-ros", daemon=True)
         self.thread.start()

@@ -101,6 +101,8 @@ class Server:
         self.pending: dict[str, dict] = {}  # mission id -> {"msg", "next", "until"}
         self.dirty_robots: set[str] = set()
         self.dirty_missions: set[str] = set()
+        self.ball: dict | None = None
+        self.dirty_world = False
         self.flush_handle = None
         self.last_flush = 0.0
         self.stats = {"received": 0, "refused": 0, "sent": 0, "dropped_clients": 0, "rejected_ros": 0}
@@ -112,13 +114,27 @@ class Server:
 
     def _field(self) -> dict | None:
         meta = self.build / "sim" / "field.json"
+        self.frame = None
         if not meta.exists():
             return None
         try:
             f = json.loads(meta.read_text())
+            if "m_per_deg_lat" in f:
+                self.frame = (f["center"][0], f["center"][1], float(f["m_per_deg_lat"]))
             return {"image": "/field.png", "bounds": f["bounds"], "center": f.get("center")}
-        except (ValueError, KeyError):
+        except (ValueError, KeyError, TypeError, IndexError):
             return None
+
+    def on_ball(self, x: float, y: float) -> None:
+        """The simulated ball, field frame -> geo (the field image's frame)."""
+        import math
+
+        lat0, lng0, m = self.frame
+        ball = {"lat": lat0 + y / m, "lng": lng0 + x / (m * math.cos(math.radians(lat0)))}
+        if ball != self.ball:
+            self.ball = ball
+            self.dirty_world = True
+            self._schedule_flush()
 
     # ------------------------------------------------------------------ ROS side (called on the loop)
     def on_ros(self, topic: str, text: str) -> None:
@@ -169,6 +185,9 @@ class Server:
             names, self.dirty_robots = sorted(self.dirty_robots), set()
             self.broadcast(api.message("robots", robots=[self.live.robot_view(n, now) for n in names],
                                        t=time.time()))
+        if self.dirty_world:
+            self.dirty_world = False
+            self.broadcast(api.message("world", ball=self.ball))
         if self.dirty_missions:
             mids, self.dirty_missions = sorted(self.dirty_missions), set()
             from .live import mission_view
@@ -238,7 +257,7 @@ class Server:
             from .live import mission_view
 
             missions = [mission_view(m) for m in self.recovered_missions.values()]
-        return api.message("snapshot", robots=self.live.robots_view(now), missions=missions,
+        return api.message("snapshot", robots=self.live.robots_view(now), missions=missions, ball=self.ball,
                            events=self.recent, **self.live.leader())
 
     async def handler(self, ws) -> None:
@@ -408,7 +427,8 @@ class Server:
             from .ros import RosBridge
 
             loop = self.loop
-            self.ros = RosBridge(lambda topic, text: loop.call_soon_threadsafe(self.on_ros, topic, text))
+            ball = None if self.frame is None else (lambda x, y: loop.call_soon_threadsafe(self.on_ball, x, y))
+            self.ros = RosBridge(lambda topic, text: loop.call_soon_threadsafe(self.on_ros, topic, text), ball)
         if not (self.static / "index.html").exists():
             log.warning("the web app is not built (%s missing): run `make web`", self.static / "index.html")
         if self.port == 0:  # a free port, known before the allowed origins are

@@ -132,6 +132,8 @@ def test_place_preview_start_and_watch_the_thesis_mission_complete_in_a_browser(
             page.mouse.up()
             until(page, f"document.querySelector(\"[data-planned='Entertain_Humans-1'] .row span\").textContent !== {before!r}")
             until(page, "document.querySelectorAll('[data-preview=assignment]').length === 4")
+            until(page, "document.querySelectorAll('.ball-marker').length === 1")
+            ball_before = page.evaluate("tdl.map.ball.getLatLng()")
             page.click("[data-testid=start]")
             page.wait_for_selector(".mission[data-status=running]", timeout=30_000)
             mid = page.locator(".mission[data-status=running]").first.get_attribute("data-mission")
@@ -145,6 +147,8 @@ def test_place_preview_start_and_watch_the_thesis_mission_complete_in_a_browser(
             assert mission.locator(".step").count() == mission.locator(".step.completed").count() == 9  # 2 + 3 + 2 + 2
             shooter = mission.locator(".task[data-task=shoot_ball]").inner_text()
             assert "pioneer3at" in shooter and "turtlebot" not in shooter
+            until(page, f"tdl.map.ball.getLatLng().distanceTo([{ball_before['lat']}, {ball_before['lng']}]) > 0.5",
+                  timeout=10)  # the kick moved the ball, on the map too
             log = page.locator("#events").inner_text()
             assert f"mission {mid}: completed" in log and "kickBall" in log
             page.screenshot(path=str(artifacts / "web-mission.png"))

@@ -43,6 +43,7 @@ const conn = new Connection({
     else if (m.type === "robots") robots(m.robots);
     else if (m.type === "missions") missions(m.missions);
     else if (m.type === "events") addEvents(m.events);
+    else if (m.type === "world") state.map && state.map.setBall(m.ball);
     else if (m.type === "error") addEvents([{ text: `server: ${m.code}: ${m.reason}` }]);
   },
 });
@@ -63,6 +64,7 @@ function snapshot(m) {
   state.missions = new Map();
   robots(m.robots);
   missions(m.missions);
+  if (m.ball) state.map.setBall(m.ball);
   $("events").replaceChildren();
   addEvents(m.events);
   conn.request({ type: "hello", token: token || null }).then((r) => setControl(r.control), () => setControl(false));

@@ -69,6 +69,14 @@ export class MissionMap {
     }
   }
 
+  setBall(ball) {
+    if (!ball) return;
+    if (!this.ball) {
+      this.ball = L.circleMarker([ball.lat, ball.lng], { radius: 5, weight: 1, color: "#000", fillColor: "#fff", fillOpacity: 1, interactive: false, className: "ball-marker" }).addTo(this.map);
+    }
+    this.ball.setLatLng([ball.lat, ball.lng]);
+  }
+
   robotPosition(name) {
     const m = this.robots.get(name);
     return m ? m.dot.getLatLng() : null;
