@@ -174,21 +174,24 @@ def split_lines(text: str) -> list[Line]:
     append = lines.append
     offset = 0
     first_indent = None  # a top-level line is never more indented than the first non-blank line
+    new = tuple.__new__  # a Line without the Python-level __new__ of a named tuple
+    crs = "\r" in text
+    plain = "\t" not in text and "\f" not in text  # then the indentation's width is its length
     for number, raw in enumerate(text.split("\n")):
-        body = raw[:-1] if raw.endswith("\r") else raw
+        body = raw[:-1] if crs and raw.endswith("\r") else raw
         stripped = body.lstrip(" \t\f")
         lead = len(body) - len(stripped)
-        if lead == 0:
-            indent = 0
+        if lead == 0 or plain:
+            indent = lead
         elif "\t" not in body[:lead]:
             indent = lead - body[:lead].count("\f")
         else:
             indent = indent_width(body[:lead])
-        blank = not stripped or stripped[0] == "#" or not stripped.rstrip(" \t\f\r")
+        blank = not stripped or stripped[0] == "#" or (crs and not stripped.rstrip(" \t\f\r"))
         if not blank and first_indent is None:
             first_indent = indent
         item = blank or first_indent is None or indent > first_indent or _could_start_item(stripped.rstrip(" \t\f\r"))
-        append(Line(number, offset, offset + len(body), indent, blank, item))
+        append(new(Line, (number, offset, offset + len(body), indent, blank, item)))
         offset += len(raw) + 1
     return lines
 
@@ -271,7 +274,6 @@ _ACTION_HEADER_RE = re.compile(
     r"(?:[ \t]*,[ \t]*[A-Za-z_][A-Za-z0-9_]*)*(?:[ \t]*,)?[ \t]*)?\)[ \t]*(:)[ \t\f\r]*(?:#[^\n]*)?")
 CUT_MARK = "\x01"
 _ROBOT_HEAD_RE = re.compile(r"[ \t\f]*robot[ \t\f]")  # a line the grammar can only read as a robot's header
-_NOT_NEWLINE = re.compile(r"[^\n]")
 """What `skeleton(..., cut_actions=True)` writes in place of the ':' of a simple action whose whole code
 block it blanked (the grammar's SA_SKIP: header and block in one token)."""
 
@@ -378,7 +380,7 @@ def skeleton(text: str, lines: list[Line], cut_actions: bool = False, lift_base:
             pos = start + 1
             continue
         pieces.append(text[pos:start])
-        pieces.append(_NOT_NEWLINE.sub(" ", text[start:end]))
+        pieces.append("\n".join([" " * len(part) for part in text[start:end].split("\n")]))
         pos = end
     pieces.append(text[pos:])
     return "".join(pieces), first_of, cut, lifted

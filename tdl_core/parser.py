@@ -37,6 +37,7 @@ def _positioned(node) -> bool:
 _lock = threading.Lock()
 _SKELETON = True  # parse code blocks' last lines only (layout.skeleton); False for tests
 _FAST_REFS = True  # lex well-formed reference and header lines as one token each; False for tests
+_RECOVERY_SHORTCUTS = True  # error recovery: no lark for what it would read without a doubt; False for tests
 _FAST_ONLY = frozenset({"REF_LINE", "SA_LINE", "COMPOSITE_LINE", "TASK_LINE", "SA_SKIP"})  # never in a message
 _CUT_ALTERNATIVE = re.compile(r"^[ \t]*\| SA_SKIP\b.*$", re.M)
 _FAST_ALTERNATIVES = re.compile(r"^[ \t]*\| (?:REF_LINE|SA_LINE|COMPOSITE_LINE|TASK_LINE)\b.*$", re.M)
@@ -216,6 +217,10 @@ def _parse_fragment(text: str, start: str, base: int = 0,
 
 
 _ACTION_HEADER_RE = re.compile(r"[ \t\f]*simpleAction[ \t]+([A-Za-z_]\w*)[ \t]*\(([^()\n]*)\)")
+# The error recovery's shortcuts (`_Builder._well_formed_action`, the robot header in `_recover_item`).
+_RECOVER_SA_HEAD = re.compile(r"[ \t\f]*(simpleAction[ \t]+([A-Za-z_][A-Za-z0-9_]*)[ \t]*\(([^)]*)\))")
+_ROBOT_HEAD = re.compile(r"[ \t\f]*robot[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]*:[ \t\f\r]*(?:#[^\n]*)?")
+_ATTEMPTS_KEPT = 2048  # successful block parses a document remembers by text (`_Builder._attempt`)
 _HEADER_RE = re.compile(r"\s*(robot|compositeTask|task)\s+([A-Za-z_][\w\-]*)")
 
 
@@ -235,6 +240,7 @@ class _Builder:
         self._cut: dict[int, tuple[int, int]] = {}  # header line -> code lines of the actions it cut whole
         self._lifted: dict[int, list[int]] = {}  # robot header line -> header lines of the actions it lifted out
         self.base = 0
+        self._attempts: dict[tuple[str, str, int], tuple | _Failure] = {}  # see `_attempt`
 
     # ----- positions
     @property
@@ -425,10 +431,20 @@ class _Builder:
         self.base = offset
         if base is None:
             base = self.lines[block.first].indent
-        try:
-            tree, problems = _parse_fragment(fragment, start_symbol, base)
-        except _Failure as f:
-            return None, diag(f.code, f.message, self.file, self.rng(f.start, f.end))
+        key = (fragment, start_symbol, base)
+        result = self._attempts.get(key) if _RECOVERY_SHORTCUTS else None
+        if result is None:
+            try:
+                result = _parse_fragment(fragment, start_symbol, base)
+            except _Failure as f:
+                result = f
+            # Remembered by text for the rest of the document (a generated file repeats its blocks):
+            # every failure (small), and successes while few (their trees would outlive their use).
+            if isinstance(result, _Failure) or len(self._attempts) < _ATTEMPTS_KEPT:
+                self._attempts[key] = result
+        if isinstance(result, _Failure):
+            return None, diag(result.code, result.message, self.file, self.rng(result.start, result.end))
+        tree, problems = result
         self._layout(problems)
         return tree, None
 
@@ -513,7 +529,12 @@ class _Builder:
         m = _HEADER_RE.match(head_text)
         kind = m.group(1) if m else None
         if kind == "robot":
-            head = self._try(block, "robot_head_line", base, header_only=True)
+            if _RECOVERY_SHORTCUTS and failure.range.start.line > block.first and _ROBOT_HEAD.fullmatch(head_text):
+                # The block's parse read its header line and went on: that line parses alone as well
+                # (robot_head_line), giving the name the regular expression gives (no second parse).
+                head = None
+            else:
+                head = self._try(block, "robot_head_line", base, header_only=True)
             name, name_range = self._recovered_name(head, m, header)
             members = []
             for child in self._children(block, "a robot needs at least one member"):
@@ -556,6 +577,9 @@ class _Builder:
 
     def _recover_member(self, block: layout.Block) -> Tree | None:
         before = len(self.diagnostics)
+        built = self._well_formed_action(block) if _RECOVERY_SHORTCUTS else None
+        if built is not None:
+            return built
         tree, failure = self._attempt(block, "robot_member")
         if tree is not None:
             return tree
@@ -583,6 +607,33 @@ class _Builder:
         if failure is not None and not self._reported_in(block, before):
             self.diagnostics.append(failure)
         return result
+
+    def _well_formed_action(self, block: layout.Block) -> Tree | None:
+        """A robot member that is a simple action with a well-formed one-line header (the grammar's
+        SA_LINE, as layout.skeleton matches it) and a body: lark would read the header as one token and
+        every line under it (each more indented than the header, by layout.children) as code, so it
+        parses alone, without layout problems; its parts are taken from the text instead, as the
+        `simple_action` branch of `_robot_from_parts` takes them from that tree. None otherwise."""
+        line = self.lines[block.first]
+        full = layout._ACTION_HEADER_RE.match(self.text, line.start, line.end)
+        if full is None or full.end() != line.end:
+            return None
+        first = next((n for n in range(block.first + 1, block.last + 1) if not self.lines[n].blank), None)
+        if first is None:
+            return None
+        self.base = line.start  # as parsing the block would leave it
+        h, at, text = block.first, line.start, self.text
+        m = _RECOVER_SA_HEAD.match(text, line.start, line.end)
+        name_range = Range(Position(h, m.start(2) - at), Position(h, m.end(2) - at))
+        params = tuple(Parameter(p.group(), Range(Position(h, p.start() - at), Position(h, p.end() - at)))
+                       for p in _PARAM_NAME.finditer(text, m.start(3), m.end(3)))
+        start = Position(h, m.start(1) - at)
+        header = Range(start, Position(h, text.find(":", m.end(1)) + 1 - at))
+        last = block.last
+        code = self._code_lines(first, last, "python")
+        # where the last CODE_LINE token ends (trailing whitespace and a CRLF's CR are not in it)
+        end = Position(last, len(self.index.line_text(last).rstrip(" \t\f\r")))
+        return Tree("built_action", [m.group(2), params, code, Range(start, end), name_range, header])
 
     def _recover_task(self, block: layout.Block) -> Task | None:
         before = len(self.diagnostics)
@@ -642,6 +693,8 @@ class _Builder:
             elif kind == "recovered_action":
                 action_name, action_range, params, header, whole_range = m.children
                 actions.append(SimpleAction(action_name, params, None, whole_range, action_range, header, name))
+            elif kind == "built_action":  # _well_formed_action
+                actions.append(SimpleAction(*m.children, name))
             elif kind == "setup":
                 setup = self._code(m.children[1], "python")
             elif kind == "simple_action":
@@ -970,7 +1023,9 @@ def _unquote(tok: Token) -> str:
     return s
 
 
-_BLANK_OR_TRAILING = re.compile(r"^[^\S\n]*$|[^\S\n]$", re.M)  # a blank line, or whitespace at a line's end
+# An ASCII text has a blank line, whitespace at the end of a line or a CR only if this matches (or it
+# ends in whitespace): for ASCII, \s is exactly str.isspace's characters, a newline among them.
+_WHITESPACE_NEWLINE = re.compile(r"\s\n|\r")
 
 
 def dedent(raw: str) -> tuple[str, tuple[int, ...]]:
@@ -982,8 +1037,9 @@ def dedent(raw: str) -> tuple[str, tuple[int, ...]]:
     # (not a comment), and none is blank or ends in whitespace: that prefix is the common one, and
     # exactly it goes from every line (what the loops below do with such a block).
     n = len(raw) - len(raw.lstrip(" \t\f"))
-    if ("\r" not in raw and raw[n:n + 1] not in ("#", "") and _BLANK_OR_TRAILING.search(raw) is None
-            and raw.count("\n") == raw.count("\n" + raw[:n])):
+    first = raw[n:n + 1]
+    if (raw.isascii() and first and first != "#" and not first.isspace() and not raw[-1].isspace()
+            and _WHITESPACE_NEWLINE.search(raw) is None and raw.count("\n") == raw.count("\n" + raw[:n])):
         count = raw.count("\n") + 1
         return (raw[n:].replace("\n" + raw[:n], "\n") if n else raw), (n,) * count
     return _dedent_lines(raw)
