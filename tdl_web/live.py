@@ -15,12 +15,14 @@ OFFLINE_AFTER = 5.0  # seconds without a heartbeat before a robot is shown offli
 
 
 def mission_events(m: dict, seen: set[str]) -> list[dict]:
-    """The events of mission `m` whose tags are not in `seen` (which gains them)."""
+    """The events of mission `m` whose tags are not in `seen` (which gains them only if the whole
+    mission could be read: a malformed one raises and marks nothing seen)."""
     out: list[dict] = []
+    new: set[str] = set()
 
     def emit(tag: str, kind: str, text: str, **data) -> None:
-        if tag not in seen:
-            seen.add(tag)
+        if tag not in seen and tag not in new:
+            new.add(tag)
             out.append({"tag": tag, "kind": kind, "mission": m["id"], "text": text, **data})
 
     emit(f"{m['id']}:submitted", "mission", f"mission {m['id']} accepted ({len(m['composites'])} composite task(s))",
@@ -53,6 +55,7 @@ def mission_events(m: dict, seen: set[str]) -> list[dict]:
                  composite=c["id"], status=c["status"], reason=c.get("reason"), detail=c.get("detail"))
     if m["status"] != "running":
         emit(f"{m['id']}:{m['status']}", "mission", f"mission {m['id']}: {m['status']}", status=m["status"])
+    seen |= new
     return out
 
 

@@ -148,17 +148,24 @@ class Server:
                 self.warned.add(key)
                 log.warning("dropped a message on %s from %s: %s", topic, key[0], e)
             return
-        if topic == P.ROBOTS:
-            events = self.live.on_robot(msg, now)
-            self.dirty_robots.add(msg["robot"])
-        else:
-            events, changed = self.live.on_ledger(msg)
-            for mid in changed:
-                m = self.live.mission(mid)
-                self.journal.mission_state(m)
-                self.pending.pop(mid, None)
-                self.dirty_missions.add(mid)
-        self._events(events)
+        try:
+            if topic == P.ROBOTS:
+                events = self.live.on_robot(msg, now)
+                self.dirty_robots.add(msg["robot"])
+            else:
+                events, changed = self.live.on_ledger(msg)
+                for mid in changed:
+                    m = self.live.mission(mid)
+                    self.journal.mission_state(m)
+                    self.pending.pop(mid, None)
+                    self.dirty_missions.add(mid)
+            self._events(events)
+        except (KeyError, TypeError, ValueError, AttributeError) as e:  # valid envelope, unexpected content
+            self.stats["rejected_ros"] += 1
+            key = (topic, type(e).__name__)
+            if key not in self.warned:
+                self.warned.add(key)
+                log.warning("could not use a message on %s: %s: %s", topic, type(e).__name__, e)
         self._schedule_flush()
 
     def _events(self, events: list[dict]) -> None:

@@ -103,6 +103,9 @@ def test_place_preview_start_and_watch_the_thesis_mission_complete_in_a_browser(
             assert page.locator("#palette li").count() == 3
             until(page, "document.querySelectorAll('#robots tbody tr').length === 4")
             until(page, "document.querySelectorAll('.robot-marker').length === 4")
+            page.click("#robots tr[data-robot=pioneer3at]")  # the robot panel: its actions, where it is
+            details = page.locator("[data-details=pioneer3at]").inner_text()
+            assert "kickBall" in details and "position 60.36" in details
             box = page.locator("#map").bounding_box()
             for name, (lat, lng) in (("Play_Ball", PENALTY), ("Entertain_Humans", SHOW)):
                 page.click(f"#palette li[data-task={name}]")

@@ -272,3 +272,24 @@ def test_tdl_history_lists_and_exports_missions(tmp_path):
     assert run_history(str(tmp_path), "zzz").returncode == 2
     missing = run_history(str(tmp_path / "nowhere"))
     assert missing.returncode == 2 and "no journal" in missing.stderr
+
+
+# ------------------------------------------------------------------ the server's handling of ROS input
+def test_malformed_or_unexpected_runtime_messages_are_dropped_and_counted(tmp_path):
+    from tdl_web.server import Server
+
+    (tmp_path / "mission").mkdir()
+    (tmp_path / "mission" / "tasks.json").write_text(json.dumps({"composite_tasks": list(DEFS.values())}))
+    s = Server(tmp_path, ros=False)
+    try:
+        s.on_ros("/tdl/mission_state", "{not json")
+        s.on_ros("/tdl/robots", json.dumps({"schema": "tdl.robot", "version": 1, "robot": "x"}))  # old version
+        odd = dict(ledger(1))
+        odd["missions"] = {"m": {"id": "m", "status": "running", "composites": [{"id": "c", "tasks": [{}]}]}}
+        s.on_ros("/tdl/mission_state", json.dumps(odd))  # a valid envelope with content this server cannot read
+        assert s.stats["rejected_ros"] == 3
+        s.on_ros("/tdl/mission_state", json.dumps(ledger(2)))
+        assert s.live.mission("m")["status"] == "running" and s.stats["rejected_ros"] == 3
+        assert [e["kind"] for e in s.recent] == ["mission", "assigned", "started"]
+    finally:
+        s.journal.close()

@@ -25,7 +25,7 @@ if (params.get("token")) {
 
 const state = {
   tasks: [], robots: new Map(), missions: new Map(), planned: [], selected: null, control: false,
-  preview: null, map: null, events: [], seq: 0, counters: {},
+  preview: null, map: null, events: [], seq: 0, counters: {}, open: null,
 };
 window.tdl = state; // for tests and the console
 
@@ -171,9 +171,16 @@ function renderRobots() {
   body.replaceChildren();
   for (const r of [...state.robots.values()].sort((a, b) => a.name.localeCompare(b.name))) {
     const doing = r.assignment ? `${r.assignment.key} step ${r.assignment.done + 1}` : r.error || "";
-    body.append(el("tr", { dataset: { robot: r.name, state: r.state }, title: `actions: ${r.actions.join(", ")}` },
+    body.append(el("tr", { dataset: { robot: r.name, state: r.state }, title: `actions: ${r.actions.join(", ")}`,
+      onclick: () => { state.open = state.open === r.name ? null : r.name; renderRobots(); } },
       el("td", {}, el("span", { class: "dot", style: `background:${stateColor(r.state)}` }), r.name + (r.role === "leader" ? " ★" : "")),
       el("td", {}, r.kind || "-"), el("td", {}, r.state), el("td", {}, `${r.age.toFixed(1)} s`), el("td", {}, doing)));
+    if (state.open === r.name) {
+      const where = r.position ? `${r.position.lat.toFixed(6)}, ${r.position.lng.toFixed(6)}` : "unknown";
+      body.append(el("tr", { class: "details", dataset: { details: r.name } }, el("td", { colspan: "5" },
+        `actions: ${r.actions.join(", ") || "none"} · position ${where} · ${r.role || "member"} of term ${r.term ?? "-"}` +
+        (r.error ? ` · error: ${r.error}` : ""))));
+    }
   }
 }
 
