@@ -411,17 +411,17 @@ def check_workspace(ws: "Workspace") -> list[Diagnostic]:
                                       "actions are not checked (check the project's folder, or add its robot "
                                       "files)", first.file, first.name_range))
         return out
-    for ct in ws.composite_tasks():
-        out.extend(ws.composite_diagnostics(ct))
+    out.extend(ws.all_composite_diagnostics())
     # TDL301 unused actions (only meaningful when the workspace defines tasks at all)
     if any(True for _ in ws.composite_tasks()):
-        used = ws.referenced_action_names()
-        for robot in ws.robots():
-            for action in robot.simple_actions:
-                if action.name not in used:
-                    out.append(diag("TDL301", f"simple action {action.name!r} is used by no task",
-                                    robot.file, action.name_range))
+        out.extend(ws.unused_action_diagnostics())
     return out
+
+
+def unused_actions(robot, used) -> list[Diagnostic]:
+    """TDL301 for each simple action of `robot` whose name is not in `used` (the referenced names)."""
+    return [diag("TDL301", f"simple action {action.name!r} is used by no task", robot.file, action.name_range)
+            for action in robot.simple_actions if action.name not in used]
 
 
 def check_composite(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:

@@ -35,7 +35,7 @@ class Reference(NamedTuple):
 class _DocIndex:
     """What one document contributes to the index; computed once per parsed Document."""
 
-    def __init__(self, doc: Document) -> None:
+    def __init__(self, doc: Document, previous: "_DocIndex | None" = None) -> None:
         self.file = doc.file
         self._sigs: dict[str, tuple] = {}
         self.robots = doc.robots
@@ -45,9 +45,24 @@ class _DocIndex:
             for a in r.simple_actions:
                 self.impls[a.name].append((r, a))
         self.refs: dict[str, list[Reference]] = defaultdict(list)
+        # The references of each composite task, kept for the next version of the document: typing in
+        # a task file makes one composite task anew, and the incremental parser keeps the others.
+        old = previous._composite_refs if previous is not None else {}
+        self._composite_refs: dict[int, tuple[CompositeTask, list[Reference]]] = {}
         for c in doc.composite_tasks:
-            for t, a in c.refs():
-                self.refs[a.name].append(Reference(c.file, c, t, a))
+            entry = old.get(id(c))
+            if entry is None or entry[0] is not c:
+                entry = (c, [Reference(c.file, c, t, a) for t, a in c.refs()])
+            self._composite_refs[id(c)] = entry
+            for ref in entry[1]:
+                self.refs[ref.ref.name].append(ref)
+        self._plain_refs: dict[str, list[Reference]] | None = None
+
+    def plain_refs(self) -> dict[str, list[Reference]]:
+        """`refs` as a plain dict (shared between versions: a lookup must never insert)."""
+        if self._plain_refs is None:
+            self._plain_refs = dict(self.refs)
+        return self._plain_refs
 
     def signature(self, name: str) -> tuple:
         """This document's part of an action name's signature (see `_Index.signature`)."""
@@ -71,9 +86,12 @@ class _Index:
         task_parts = tuple(p for p in parts if p.composites)
         self.robot_parts, self.task_parts = robot_parts, task_parts
         # The robot side and the task side are rebuilt only when one of their documents changed.
-        if previous is not None and _same(previous.robot_parts, robot_parts):
+        replaced = _replaced(previous.robot_parts, robot_parts) if previous is not None else None
+        if replaced == []:
             self.robots, self.robots_by_name = previous.robots, previous.robots_by_name
             self.impls, self.capability = previous.impls, previous.capability
+        elif replaced is not None and len(replaced) <= 3:
+            self._update_robots(previous, robot_parts, replaced)
         else:
             self.robots = [r for p in robot_parts for r in p.robots]
             self.robots_by_name = defaultdict(list)
@@ -98,11 +116,15 @@ class _Index:
             self.composites_by_name = defaultdict(list)
             for c in self.composites:
                 self.composites_by_name[c.name].append(c)
-            self.refs = defaultdict(list)
-            for p in task_parts:
-                for name, lst in p.refs.items():
-                    self.refs[name].extend(lst)
-            self.composites_by_name, self.refs = dict(self.composites_by_name), dict(self.refs)
+            if len(task_parts) == 1:  # the usual project: one task file
+                self.refs = task_parts[0].plain_refs()
+            else:
+                self.refs = defaultdict(list)
+                for p in task_parts:
+                    for name, lst in p.refs.items():
+                        self.refs[name].extend(lst)
+                self.refs = dict(self.refs)
+            self.composites_by_name = dict(self.composites_by_name)
         self.capable_cache: dict[tuple, list[Robot]] = {}
         self._robot_order: dict[int, int] | None = None
         self._previous = previous
@@ -128,6 +150,45 @@ class _Index:
             for p in old_by_file.values():
                 changed.update(p.impls)
             self.changed_names = changed
+
+    def _update_robots(self, previous: "_Index", robot_parts: tuple, replaced: list[int]) -> None:
+        """The robot side from the previous version's when only the documents at `replaced` are new
+        versions of the same files (a keystroke): what the full build makes, with only the action
+        names of those documents looked up again (the other names keep their lists and sets)."""
+        self.robots = [r for p in robot_parts for r in p.robots]
+        by_name = defaultdict(list)
+        for r in self.robots:
+            by_name[r.name].append(r)
+        self.robots_by_name = dict(by_name)
+        names: set[str] = set()
+        changed: set[str] = set()  # names whose robots or parameters differ (typing in code changes none)
+        for i in replaced:
+            before, after = previous.robot_parts[i], robot_parts[i]
+            for name in before.impls.keys() | after.impls.keys():
+                names.add(name)
+                if before.signature(name) != after.signature(name):
+                    changed.add(name)
+        impls = dict(previous.impls)
+        for name in names:
+            found = [x for p in robot_parts for x in p.impls.get(name, ())]
+            if found:
+                impls[name] = found
+            else:
+                impls.pop(name, None)
+        capability = previous.capability  # (name, arity) -> robot names: the signatures decide it
+        if changed:
+            capability = dict(capability)
+            for name in changed:
+                for _, a in previous.impls.get(name, ()):
+                    capability.pop((name, a.arity), None)
+            for name in changed:
+                for r, a in impls.get(name, ()):
+                    key = (name, a.arity)
+                    have = capability.get(key)
+                    if have is None:
+                        have = capability[key] = set()
+                    have.add(r.name)
+        self.impls, self.capability = impls, capability
 
     def signature(self, name: str) -> tuple:
         sig = self._signatures.get(name)
@@ -155,6 +216,20 @@ class _Index:
         self._previous = None
 
 
+def _replaced(old: tuple, new: tuple) -> list[int] | None:
+    """Where `new` holds another version of the same file as `old` (identical elsewhere), or None when
+    the lists differ otherwise (a file added, removed or moved)."""
+    if len(old) != len(new):
+        return None
+    out = []
+    for i, (a, b) in enumerate(zip(old, new)):
+        if a is not b:
+            if a.file != b.file:
+                return None
+            out.append(i)
+    return out
+
+
 class Workspace:
     def __init__(self) -> None:
         self._docs: dict[str, Document] = {}
@@ -169,6 +244,8 @@ class Workspace:
         self._structure_cache: dict[int, tuple[CompositeTask, list[Diagnostic], tuple[str, ...]]] = {}
         # (composite, inputs, diagnostics, index version they were validated against, unknown names?)
         self._reference_cache: dict[int, tuple] = {}
+        self._composite_list: tuple | None = None  # (index version, all_composite_diagnostics of it)
+        self._unused_cache: dict[int, tuple] = {}  # id(robot) -> (robot, index.refs, its TDL301)
 
     # ----- documents
     def set_document(self, file: str, text: str) -> Document:
@@ -208,10 +285,13 @@ class Workspace:
     def _index(self) -> _Index:
         parts = []
         live = {}
+        by_file = None  # the previous parts by file, for a document's new version
         for doc in self._docs.values():
             cached = self._parts.get(id(doc))
             if cached is None or cached[0] is not doc:
-                cached = (doc, _DocIndex(doc))
+                if by_file is None:
+                    by_file = {part.file: part for _, part in self._parts.values()}
+                cached = (doc, _DocIndex(doc, by_file.get(doc.file)))
             live[id(doc)] = cached
             parts.append(cached[1])
         self._parts = live
@@ -308,6 +388,40 @@ class Workspace:
             refs = (ct, inputs, refs[2], index, unknown)
         self._reference_cache[key] = refs
         return structure[1] + refs[2]
+
+    def all_composite_diagnostics(self) -> list[Diagnostic]:
+        """`composite_diagnostics` of every composite task, in order. When nothing they read changed
+        since the previous version (the same task documents, no action's signature changed: typing in
+        a robot's code), that version's list, without asking each composite task again."""
+        index = self._index
+        previous = index._previous
+        last = self._composite_list
+        if (last is not None and previous is not None and last[0] is previous and index.changed_names == set()
+                and index.task_parts == previous.task_parts and index.action_names is previous.action_names):
+            cache = self._reference_cache
+            for key, refs in cache.items():  # as composite_diagnostics would: validated against this version
+                if refs[3] is previous:
+                    cache[key] = (refs[0], refs[1], refs[2], index, refs[4])
+            result = last[1]
+        else:
+            result = [d for ct in index.composites for d in self.composite_diagnostics(ct)]
+        self._composite_list = (index, result)
+        return result
+
+    def unused_action_diagnostics(self) -> list[Diagnostic]:
+        """TDL301 of every robot (checks.unused_actions), kept per robot while the references are
+        the same."""
+        index = self._index
+        refs = index.refs
+        fresh, out = {}, []
+        for robot in index.robots:
+            hit = self._unused_cache.get(id(robot))
+            if hit is None or hit[0] is not robot or hit[1] is not refs:
+                hit = (robot, refs, checks.unused_actions(robot, refs))
+            fresh[id(robot)] = hit
+            out.extend(hit[2])
+        self._unused_cache = fresh
+        return out
 
     @cached_property
     def _workspace_diagnostics(self) -> dict[str, list[Diagnostic]]:
