@@ -1,11 +1,15 @@
 """Benchmark of the simulation: real-time factor and the demo mission's wall time.
 
-    .venv/bin/python bench/bench_sim.py [--robots 4 20] [--speed 0]
+    .venv/bin/python bench/bench_sim.py [--robots 4 20] [--speed 0] [--modes own robot container]
 
 - physics alone (this process, no ROS): sim seconds per wall second of World.step with N robots
   driving — the baseline the full runs are compared with;
 - the full loop (`tdl sim`, headless, unpaced with --speed 0): physics + bridge + every robot's
-  processes closing their control loops over ROS 2, on sim time; RTF as the bridge reports it;
+  processes closing their control loops over ROS 2, on sim time, hosted three ways (--modes):
+  `own` (the default: every node its own process, as on real robots), `robot` (`--processes N`
+  for N robots: each robot's nodes in one process of its own) and `container` (`--container`:
+  every robot in one process); RTF of the mission (sim seconds / wall seconds from submit to
+  completion, as tdl sim prints it) and of the whole run (as the bridge reports it, start-up included);
 - the demo mission (examples/football/mission.json, 4 robots): wall time of `tdl sim` from start
   to exit, and the sim time the mission took.
 
@@ -75,7 +79,7 @@ def team_project(folder: Path, copies: int) -> tuple[Path, Path]:
     return folder, mission
 
 
-def full_run(project: Path, mission: Path, build: Path, speed: float) -> dict:
+def full_run(project: Path, mission: Path, build: Path, speed: float, hosting: list[str]) -> dict:
     env = dict(os.environ, PYTHONPATH=str(REPO))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["ROS_DOMAIN_ID"] = str(random.randint(1, 101))
@@ -83,40 +87,54 @@ def full_run(project: Path, mission: Path, build: Path, speed: float) -> dict:
     subprocess.run([*TDL, "launch", str(build), "--dry-run"], env=env, capture_output=True, check=True)
     t = time.monotonic()
     r = subprocess.run([*TDL, "sim", str(project), "--mission", str(mission), "--build", str(build), "--speed",
-                        str(speed), "--timeout", "600"], env=env, capture_output=True, text=True, timeout=1800)
+                        str(speed), "--timeout", "600", *hosting], env=env, capture_output=True, text=True,
+                       timeout=1800)
     wall = time.monotonic() - t
     out = r.stdout + r.stderr
     rtf = re.findall(r"real-time factor ([\d.]+)", out)
-    took = re.findall(r"completed in ([\d.]+) s of sim time", out)
-    return {"code": r.returncode, "wall": wall, "rtf": float(rtf[-1]) if rtf else float("nan"),
-            "mission_sim_s": float(took[-1]) if took else float("nan"), "tail": out[-1500:]}
+    took = re.findall(r"completed in ([\d.]+) s of sim time \(([\d.]+) s wall: real-time factor ([\d.]+)\)", out)
+    nan = float("nan")
+    return {"code": r.returncode, "wall": wall, "rtf": float(rtf[-1]) if rtf else nan,
+            "mission_sim_s": float(took[-1][0]) if took else nan, "mission_rtf": float(took[-1][2]) if took else nan,
+            "tail": out[-1500:]}
+
+
+def hosting(mode: str, n: int) -> list[str]:
+    return {"own": [], "robot": ["--processes", str(n)], "container": ["--container"]}[mode]
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--robots", type=int, nargs="+", default=[4, 20])
     ap.add_argument("--speed", type=float, default=0.0, help="0: unpaced (the default)")
+    ap.add_argument("--modes", nargs="+", default=["own", "robot", "container"], choices=["own", "robot", "container"],
+                    help="how the robots' nodes are hosted (default: all three)")
     args = ap.parse_args()
     rows = []
+    print(f"load average before: {os.getloadavg()[0]:.1f} (2 cores here; other work may be running)")
     with tempfile.TemporaryDirectory(prefix="bench_sim_") as tmp:
         for n in args.robots:
             base = physics_rtf(n)
+            rows.append((n, "-", "physics alone, RTF (baseline)", base, ""))
             if n == 4:
                 project, mission = FOOTBALL, FOOTBALL / "mission.json"
             else:
                 project, mission = team_project(Path(tmp) / f"team{n}", max(1, n // 4))
-            r = full_run(project, mission, Path(tmp) / f"build{n}", args.speed)
-            if r["code"] != 0:
-                print(f"[{n} robots] tdl sim exited {r['code']}:\n{r['tail']}", file=sys.stderr)
-            target = 8.0 if n <= 4 else 3.0
-            rows.append((n, "physics alone, RTF (baseline)", base, ""))
-            rows.append((n, "tdl sim full loop, RTF", r["rtf"], f">= {target:g}"))
-            rows.append((n, "full loop / physics alone", r["rtf"] / base, ""))
-            rows.append((n, "mission, sim seconds", r["mission_sim_s"], ""))
-            rows.append((n, "tdl sim, wall seconds (build to exit)", r["wall"], "<= 60" if n == 4 else ""))
-    print(f"\n{'robots':>6}  {'measure':<40} {'value':>9}  target")
-    for n, what, value, target in rows:
-        print(f"{n:>6}  {what:<40} {value:>9.2f}  {target}")
+            for mode in args.modes:
+                load = os.getloadavg()[0]
+                r = full_run(project, mission, Path(tmp) / f"build{n}", args.speed, hosting(mode, n))
+                if r["code"] != 0:
+                    print(f"[{n} robots, {mode}] tdl sim exited {r['code']}:\n{r['tail']}", file=sys.stderr)
+                target = 8.0 if n <= 4 else 3.0
+                rows.append((n, mode, "mission RTF (submit to completion)", r["mission_rtf"], f">= {target:g}"))
+                rows.append((n, mode, "whole run RTF (bridge, with start-up)", r["rtf"], ""))
+                rows.append((n, mode, "mission RTF / physics alone", r["mission_rtf"] / base, ""))
+                rows.append((n, mode, "mission, sim seconds", r["mission_sim_s"], ""))
+                rows.append((n, mode, "tdl sim, wall seconds (build to exit)", r["wall"], "<= 60" if n == 4 else ""))
+                rows.append((n, mode, "load average at start (1 min)", load, ""))
+    print(f"\n{'robots':>6}  {'hosting':<9} {'measure':<40} {'value':>9}  target")
+    for n, mode, what, value, target in rows:
+        print(f"{n:>6}  {mode:<9} {what:<40} {value:>9.2f}  {target}")
     return 0
 
 

@@ -13,7 +13,8 @@ import uuid
 
 from . import protocol as P
 from .agent import Agent, CancelAction, Log, Publish, StartAction, Timings
-from .support import ActionRunner, Context, Loaded, _shutdown, _spin, install_excepthook, report
+from .support import (ActionRunner, Context, Loaded, _shutdown, _spin, install_excepthook, make_executor, quiet,
+                      report)
 
 
 def _qos(latched: bool, depth: int):
@@ -98,9 +99,9 @@ class TaskAllocationNode:
         self.drop = Dropper(node.get_logger())
         self.pubs = {}
         for topic, (latched, depth, sub_depth) in TOPICS.items():
-            self.pubs[topic] = node.create_publisher(String, topic, _qos(latched, depth))
+            self.pubs[topic] = node.create_publisher(String, topic, _qos(latched, depth), event_callbacks=quiet("pub"))
             node.create_subscription(String, topic, lambda m, topic=topic: self.on_message(topic, m.data),
-                                     _qos(latched, sub_depth))
+                                     _qos(latched, sub_depth), event_callbacks=quiet("sub"))
         self.action_token = 0
         self.action_deadline = None
         self._timed_out_token = None
@@ -256,12 +257,11 @@ def run_task_allocation(module, args=None) -> int:
     import signal
 
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
 
     install_excepthook()
     rclpy.init(args=args)
     node = rclpy.create_node("task_allocation", namespace=module.ROBOT_NAME)
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     executor.add_node(node)
     stopping = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stopping.set())

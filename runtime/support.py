@@ -46,6 +46,15 @@ def yaw_of(q) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
+def quiet(kind: str):
+    """Event callbacks for a publisher ("pub") or subscription ("sub") of the runtime's own topics,
+    whose QoS it sets itself: none (rclpy's default adds two QoS-event handlers to every publisher
+    and subscription, each one more entity that every executor wait rebuilds)."""
+    from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+
+    return (PublisherEventCallbacks if kind == "pub" else SubscriptionEventCallbacks)(use_default_callbacks=False)
+
+
 class Context:
     """What setup:, simple actions and custom nodes see as `tdl`."""
 
@@ -64,6 +73,9 @@ class Context:
         self._publishers: dict[str, object] = {}
         self._odom_sub = None
         self._data_subs: dict[str, object] = {}
+        self._clock_changed = threading.Condition()  # sleepers on sim time wait here
+        self._deadlines: dict[int, float] = {}  # sleeper -> its end on the node clock
+        self._jump = None  # the node clock's jump callback that wakes them
 
     # ---------------------------------------------------------------- set up by the executables
     def attach(self, node, *modules) -> None:
@@ -78,10 +90,16 @@ class Context:
     def cancel(self) -> None:
         """Ask the running action to stop: `cancelled()` turns true, `sleep()` returns at once."""
         self._cancel.set()
+        self._wake_sleepers()
 
     def stop(self) -> None:
         self._stopping.set()
         self._cancel.set()
+        self._wake_sleepers()
+
+    def _wake_sleepers(self) -> None:
+        with self._clock_changed:
+            self._clock_changed.notify_all()
 
     def _begin_action(self) -> None:
         if not self._stopping.is_set():
@@ -126,13 +144,41 @@ class Context:
         seconds = max(0.0, float(seconds))
         if not self._sim_time():
             return not self._cancel.wait(seconds)
+        # on sim time: woken by the node clock's jump callback when the clock passes the end (or
+        # by cancel()), not by polling; the wall-clock timeout only guards a clock that stopped
+        self._watch_clock()
         end = self.now() + seconds
-        while True:
-            left = end - self.now()
-            if left <= 0:
-                return True
-            if self._cancel.wait(min(left, 0.005)):  # sim time may run faster than the wall clock
-                return False
+        key = threading.get_ident()
+        with self._clock_changed:
+            self._deadlines[key] = end
+            try:
+                while True:
+                    if self._cancel.is_set():
+                        return False
+                    if self.now() >= end:
+                        return True
+                    self._clock_changed.wait(0.25)
+            finally:
+                self._deadlines.pop(key, None)
+
+    def _watch_clock(self) -> None:
+        if self._jump is not None or self.node is None:
+            return
+        from rclpy.clock import JumpThreshold
+        from rclpy.duration import Duration
+
+        with self._lock:
+            if self._jump is None:  # every update of the clock, forwards or back
+                self._jump = self.node.get_clock().create_jump_callback(
+                    JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=Duration(nanoseconds=-1),
+                                  on_clock_change=True), post_callback=self._on_clock_jump)
+
+    def _on_clock_jump(self, jump) -> None:
+        if not self._deadlines:
+            return
+        with self._clock_changed:
+            if self._deadlines and (jump.delta.nanoseconds < 0 or self.now() >= min(self._deadlines.values())):
+                self._clock_changed.notify_all()
 
     def _deadline(self, timeout: float | None):
         return None if timeout is None else self.now() + timeout
@@ -179,7 +225,7 @@ class Context:
         with self._lock:
             pub = self._publishers.get(name)
             if pub is None:
-                pub = self.node.create_publisher(String, self.published_data[name], 10)
+                pub = self.node.create_publisher(String, self.published_data[name], 10, event_callbacks=quiet("pub"))
                 self._publishers[name] = pub
         pub.publish(String(data=str(value)))
 
@@ -199,7 +245,8 @@ class Context:
             return
         with self._lock:
             if self._odom_sub is None:
-                self._odom_sub = self.node.create_subscription(Odometry, "odom", self._on_odom, 10)
+                self._odom_sub = self.node.create_subscription(Odometry, "odom", self._on_odom, 10,
+                                                               event_callbacks=quiet("sub"))
 
     def _on_odom(self, msg) -> None:
         p = msg.pose.pose
@@ -215,7 +262,7 @@ class Context:
         for name, topic in self.published_data.items():
             if name not in self._data_subs:
                 self._data_subs[name] = self.node.create_subscription(
-                    String, topic, lambda msg, name=name: self._on_data(name, msg), 10)
+                    String, topic, lambda msg, name=name: self._on_data(name, msg), 10, event_callbacks=quiet("sub"))
 
     def _on_data(self, name: str, msg) -> None:
         with self._lock:
@@ -388,6 +435,15 @@ class ActionRunner:
 
 # -------------------------------------------------------------------- the executables
 
+def make_executor():
+    """The executor of a TDL process: rclpy's SingleThreadedExecutor (measured here: its
+    EventsExecutor costs more CPU per /clock message, the MultiThreadedExecutor halves the
+    simulation's speed)."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
 def _spin(executor, rclpy, until: threading.Event | None = None) -> None:
     from rclpy.executors import ExternalShutdownException
 
@@ -548,12 +604,11 @@ def run_node(module, node_name: str, args=None) -> int:
     while the executor spins; when the code returns, the node keeps spinning its callbacks until
     shutdown. Exits 1 if the code raised (its traceback shows the .tdl lines)."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
 
     install_excepthook()
     rclpy.init(args=args)
     node = rclpy.create_node(node_name, namespace=module.ROBOT_NAME)
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     executor.add_node(node)
     loaded = None
     try:

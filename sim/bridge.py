@@ -49,6 +49,13 @@ def quiet_fds():
             os.close(fd)
 
 
+def display_available(env=None) -> bool:
+    """Whether PyBullet's window can open: an X or Wayland display on Linux (without one, its C
+    code ends the process), always elsewhere."""
+    env = os.environ if env is None else env
+    return not sys.platform.startswith("linux") or bool(env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"))
+
+
 def make_client(gui: bool):
     import pybullet as pb
     from pybullet_utils.bullet_client import BulletClient
@@ -70,6 +77,8 @@ class Bridge:
         from sensor_msgs.msg import NavSatFix
 
         self.world, self.node = world, node
+        self._msgs: dict[str, object] = {}
+        self.subs = []
         self.Odometry, self.NavSatFix, self.Clock = Odometry, NavSatFix, Clock
         reliable1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -81,13 +90,13 @@ class Bridge:
         for name in world.bodies:
             self.odom[name] = node.create_publisher(Odometry, f"/{name}/odom", 10)
             self.fix[name] = node.create_publisher(NavSatFix, f"/{name}/fix", 10)
-            node.create_subscription(Twist, f"/{name}/cmd_vel", lambda m, n=name: self.on_cmd(n, m), 10)
+            self.subs.append(node.create_subscription(Twist, f"/{name}/cmd_vel", lambda m, n=name: self.on_cmd(n, m), 10))
         # how far behind the robots' clocks are: their heartbeats carry the node clock's stamp
         from std_msgs.msg import String
 
         self.robot_stamps: dict[str, float] = {}
-        node.create_subscription(String, "/tdl/robots", self.on_heartbeat, QoSProfile(
-            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.subs.append(node.create_subscription(String, "/tdl/robots", self.on_heartbeat, QoSProfile(
+            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)))
         arr = PoseArray()
         arr.header.frame_id = "field"
         for g in world.goals:
@@ -110,6 +119,24 @@ class Bridge:
         except (ValueError, TypeError, KeyError, AttributeError):
             pass
 
+    def drain(self) -> bool:
+        """Take what arrived on the bridge's subscriptions, never waiting, straight from each one
+        (rclpy's executor rebuilds its wait set for every message it delivers: with 20 robots'
+        cmd_vel that cost more than the physics). False when rclpy offers no direct take."""
+        for sub in self.subs:
+            for _ in range(100):
+                try:
+                    with sub.handle:
+                        info = sub.handle.take_message(sub.msg_type, sub.raw)
+                except AttributeError:
+                    return False
+                except Exception:  # a message rclpy cannot take (a peer died mid-send): next time
+                    break
+                if info is None:
+                    break
+                sub.callback(info[0])
+        return True
+
     def lag(self) -> float:
         """Sim seconds the slowest live robot's clock is behind the world (0 before any heartbeat).
         A robot silent for DEAD_AFTER wall seconds is dead, not slow: the world does not wait for it."""
@@ -126,15 +153,17 @@ class Bridge:
         msg.sec, msg.nanosec = int(t), int(round((t - int(t)) * 1e9)) % 1_000_000_000
 
     def publish(self, loop: int) -> None:
+        """One message object per topic, refilled (building an Odometry costs more than sending it),
+        and no NavSatFix nobody subscribes to."""
         w = self.world
-        clock = self.Clock()
+        clock = self._msg("/clock", self.Clock)
         self.stamp(clock.clock)
         self.clock.publish(clock)
         for name, body in w.bodies.items():
             if loop % ODOM_EVERY:
                 continue
             x, y, yaw = w.pose(name)
-            o = self.Odometry()
+            o = self._msg(name, self.Odometry)
             self.stamp(o.header.stamp)
             o.header.frame_id, o.child_frame_id = "field", f"{name}/base_link"
             o.pose.pose.position.x, o.pose.pose.position.y = x, y
@@ -143,21 +172,26 @@ class Bridge:
             o.twist.twist.linear.x, o.twist.twist.linear.y = body.velocity[0], body.velocity[1]
             o.twist.twist.angular.z = body.velocity[2]
             self.odom[name].publish(o)
-            if loop % FIX_EVERY == 0:
-
-                f = self.NavSatFix()
+            if loop % FIX_EVERY == 0 and self.fix[name].get_subscription_count() > 0:
+                f = self._msg(name + "/fix", self.NavSatFix)
                 self.stamp(f.header.stamp)
                 f.header.frame_id = f"{name}/base_link"
                 f.latitude, f.longitude = field_to_geo(x, y)
                 self.fix[name].publish(f)
         if loop % FIX_EVERY == 0:
             bx, by, vx, vy = w.ball_state()
-            b = self.Odometry()
+            b = self._msg("/sim/ball", self.Odometry)
             self.stamp(b.header.stamp)
             b.header.frame_id, b.child_frame_id = "field", "ball"
             b.pose.pose.position.x, b.pose.pose.position.y = bx, by
             b.twist.twist.linear.x, b.twist.twist.linear.y = vx, vy
             self.ball.publish(b)
+
+    def _msg(self, key: str, kind):
+        m = self._msgs.get(key)
+        if m is None:
+            m = self._msgs[key] = kind()
+        return m
 
 
 def write_record(world, folder: Path) -> None:
@@ -194,7 +228,15 @@ def main(argv=None) -> int:
     stop = {"now": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
     signal.signal(signal.SIGINT, lambda *_: stop.update(now=True))
-    world = World(make_client(args.gui), config.get("robots", {}), seed=args.seed)
+    if args.gui and not display_available():
+        print("[sim] --gui needs a display (DISPLAY is not set)", file=sys.stderr, flush=True)
+        return 2
+    try:
+        client = make_client(args.gui)
+    except Exception as e:  # pybullet.error: no display for the window, typically
+        print(f"[sim] cannot open PyBullet{' (--gui)' if args.gui else ''}: {e}", file=sys.stderr, flush=True)
+        return 2
+    world = World(client, config.get("robots", {}), seed=args.seed)
     from rclpy.signals import SignalHandlerOptions
 
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
@@ -204,14 +246,16 @@ def main(argv=None) -> int:
     bridge = Bridge(world, node)
     print(f"[sim] world of {len(world.bodies)} robot(s): {', '.join(world.bodies)}; "
           f"speed {'max' if args.speed <= 0 else args.speed}", flush=True)
-    start, loop, waited = time.monotonic(), 0, 0
+    start, loop, waited, direct = time.monotonic(), 0, 0, True
     try:
         while not stop["now"] and (args.duration <= 0 or world.time < args.duration):
-            for _ in range(2 * len(world.bodies) + 2):  # deliver what arrived, never wait
-                before = bridge.received
-                executor.spin_once(timeout_sec=0)
-                if bridge.received == before:
-                    break
+            if not direct or loop % 25 == 0:  # services and the rest through the executor, now and then
+                for _ in range(1 if direct else 2 * len(world.bodies) + 2):  # deliver what arrived, never wait
+                    before = bridge.received
+                    executor.spin_once(timeout_sec=0)
+                    if bridge.received == before:
+                        break
+            direct = direct and bridge.drain()
             if args.max_lag > 0 and bridge.lag() > args.max_lag:  # a robot cannot follow: let it catch up
                 waited += 1
                 time.sleep(0.002)

@@ -106,6 +106,12 @@ def run(args) -> int:
 
     if args.timeout is None and args.mission:
         args.timeout = 300.0
+    from .bridge import display_available
+
+    if args.gui and not display_available():
+        print("tdl sim: --gui needs a display (DISPLAY is not set); run without --gui for the headless simulation",
+              file=sys.stderr)
+        return 2
     project = Path(args.project).resolve()
     build = Path(args.build or Path("build") / f"sim-{project.name}").resolve()
     env = dict(os.environ)
@@ -213,7 +219,7 @@ def run(args) -> int:
             return 0
         mid = submit["mission"]
         client.send(submit)
-        start = client.sim_time()
+        start, start_wall = client.sim_time(), time.monotonic()
         printer = TimelinePrinter(client, out_lock, timeline)
         next_positions = start
         while True:
@@ -237,7 +243,8 @@ def run(args) -> int:
         printer.positions()
         ok = m["status"] == "completed"
         say(out_lock, timeline, client.sim_time(), f"mission {mid}: {m['status'] if ok else 'not completed'} "
-            f"in {client.sim_time() - start:.1f} s of sim time")
+            f"in {client.sim_time() - start:.1f} s of sim time ({time.monotonic() - start_wall:.1f} s wall: real-time "
+            f"factor {(client.sim_time() - start) / max(time.monotonic() - start_wall, 1e-9):.1f})")
         _reasons(out_lock, timeline, client.sim_time(), m)
         return 0 if ok else 1
     except KeyboardInterrupt:

@@ -68,10 +68,34 @@ class Container:
         self.failures = 0
         self.stopping = threading.Event()
         self._callback_errors: dict[str, int] = {}
+        self.clock_node = None
 
     def make_node(self, name: str, namespace: str, cli_args: list[str]):
         # the process's own arguments (none) are not the node's: use_global_arguments=False
-        return self.rclpy.create_node(name, namespace=namespace, cli_args=cli_args, use_global_arguments=False)
+        # no parameter services (six per node, each one more entity of every executor wait: with
+        # 40 nodes in one process they cost more than the robots' work); parameters are as declared
+        node = self.rclpy.create_node(name, namespace=namespace, cli_args=cli_args, use_global_arguments=False,
+                                      start_parameter_services=False)
+        self._share_clock(node)
+        return node
+
+    def _share_clock(self, node) -> None:
+        """A node on sim time gets /clock from the container's one subscription, not its own: one
+        /clock message per process instead of one per node (rclpy costs ~0.3-0.5 ms a message)."""
+        source = getattr(node, "_time_source", None)
+        if source is None or not source.ros_time_is_active:
+            return
+        if self.clock_node is None:
+            import os
+
+            from rclpy.parameter import Parameter
+
+            self.clock_node = self.rclpy.create_node(
+                f"tdl_container_{os.getpid()}", start_parameter_services=False,
+                parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+            self.executor.add_node(self.clock_node)
+        source.detach_node()  # drops the node's own /clock subscription; its clock stays on ROS time
+        self.clock_node._time_source.attach_clock(node.get_clock())
 
     def load_all(self) -> None:
         for entry in self.plan:
@@ -130,9 +154,10 @@ class Container:
             self.executor.shutdown(timeout_sec=1.0)
         except Exception:
             pass
-        for _, loaded in self.loaded:
+        for node in [loaded.node for _, loaded in self.loaded] + [self.clock_node]:
             try:
-                loaded.node.destroy_node()
+                if node is not None:
+                    node.destroy_node()
             except Exception:
                 pass
         self.rclpy.try_shutdown()

@@ -131,3 +131,81 @@ def test_odometry_converts_to_the_fields_geography():
     lat, lng = odometry_to_geo(10.0, 111.32, 60.36915, 5.35078)  # 10 m east, 111.32 m north
     assert lat == pytest.approx(60.36915 + 0.001)
     assert lng == pytest.approx(5.35078 + 10 / (111_320 * 0.4945), rel=1e-3)
+
+
+def _plan(football_build, *extra):
+    r = tdl("launch", football_build, "youbot", "pioneer3at", "--sim-time", "-p", "bid_window:=0.1", *extra,
+            "--dry-run", timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return json.loads(r.stdout)["processes"]
+
+
+def test_launch_in_containers_hosts_exactly_the_launch_descriptions_nodes(football_build):
+    from ros_team import helpers
+
+    if helpers.colcon_executable() is None:
+        pytest.skip("colcon is not installed: pip install colcon-common-extensions (the test extra)")
+    own = {(p["robot"], p["node"]): p for p in _plan(football_build)}
+    hosted = _plan(football_build, "--processes", "2")
+    assert [p["robot"] for p in hosted] == ["container1", "container2"]  # robots dealt out, a robot's nodes together
+    loads = {(e["robot"], e["node"]): (p["robot"], e) for p in hosted for e in p["loads"]}
+    assert {k: v[0] for k, v in loads.items()} == {("youbot", "gps"): "container1",  # in the order asked for
+                                                    ("youbot", "task_allocation"): "container1",
+                                                    ("pioneer3at", "gps"): "container2",
+                                                    ("pioneer3at", "task_allocation"): "container2"}
+    for key, (_, e) in loads.items():  # the same arguments as in its own process, only hosted together
+        cmd = own[key]["cmd"]
+        assert e["ros_args"] == cmd[cmd.index("--ros-args") + 1:], key
+        assert e["module"] == f"{key[0]}_tdl." + ("task_allocation" if key[1] == "task_allocation" else "nodes.gps")
+    assert [p["robot"] for p in _plan(football_build, "--container")] == ["container1"]
+
+
+LOAD_CHECK = r"""
+import json, sys
+from tdl_cli.container import Container
+plan = [e for p in json.loads(sys.argv[1]) for e in p["loads"]]
+c = Container(plan)
+c.load_all()
+out = {}
+for entry, loaded in c.loaded:
+    n = loaded.node
+    out[f"{entry['robot']}/{entry['node']}"] = {
+        "fqn": n.get_fully_qualified_name(), "sim": n.get_parameter("use_sim_time").value,
+        "bid_window": n.get_parameter("bid_window").value if n.has_parameter("bid_window") else None,
+        "max_attempts": n.get_parameter("max_attempts").value if n.has_parameter("max_attempts") else None,
+        "tf": n.resolve_topic_name("/tf"), "contract": id(loaded.context), "module": sys.modules[entry["module"]].__name__,
+        "runtime": loaded.context.__class__.__module__,
+        "clock_subs": sum(1 for s in n.subscriptions if s.topic_name == "/clock")}
+out["container_clock_subs"] = sum(1 for s in c.clock_node.subscriptions if s.topic_name == "/clock")
+c.shutdown()
+print(json.dumps(out))
+"""
+
+
+def test_a_container_loads_each_node_with_its_own_name_parameters_and_remaps(football_build):
+    from ros_team import helpers
+
+    from tdl_cli.launch import process_env
+
+    if helpers.colcon_executable() is None or helpers.rclpy_problem():
+        pytest.skip("needs colcon and rclpy")
+    plan = _plan(football_build, "--container")
+    env = process_env(football_build / "ros2_ws" / "install")
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env["PYTHONPATH"]])
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    r = subprocess.run([sys.executable, "-c", LOAD_CHECK, json.dumps(plan)], capture_output=True, text=True,
+                       env=env, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    for robot in ("youbot", "pioneer3at"):
+        ta, gps = got[f"{robot}/task_allocation"], got[f"{robot}/gps"]
+        assert ta["fqn"] == f"/{robot}/task_allocation" and gps["fqn"] == f"/{robot}/gps"
+        assert ta["sim"] is True and gps["sim"] is True
+        assert ta["bid_window"] == 0.1 and gps["bid_window"] is None  # -p: task allocation modules only
+        assert ta["max_attempts"] == 3  # from the robot's own params file
+        assert ta["tf"] == gps["tf"] == f"/{robot}/tf"  # the launch description's remaps, per node
+        assert ta["module"] == f"{robot}_tdl.task_allocation"
+        assert ta["runtime"] == f"{robot}_tdl.tdl_runtime.support"  # each package's own runtime copy
+        assert ta["clock_subs"] == gps["clock_subs"] == 0  # sim time from the container's one /clock
+    assert got["youbot/task_allocation"]["contract"] != got["pioneer3at/task_allocation"]["contract"]
+    assert got["container_clock_subs"] == 1

@@ -179,3 +179,39 @@ def test_the_same_seed_gives_the_same_assignments(tmp_path):
         runs.append((assignments(record), last(record, "turtlebot")))
     assert runs[0][0] == runs[1][0]
     assert math.dist(runs[0][1], runs[1][1]) < 0.3  # the keeper's final pose, within 0.3 m
+
+
+@pytest.mark.slow
+def test_the_thesis_scenario_with_every_robot_in_one_container(tmp_path):
+    # tdl launch --container: the same nodes (each with its own name, namespace, parameters and
+    # remaps) in one process, one executor; the allocation and the outcome are the same
+    code, out, record = run_sim(tmp_path, FOOTBALL, "--container")
+    assert code == 0, out[-5000:]
+    assert "[tdl launch] started container1 (pid" in out, out[-3000:]
+    log = (tmp_path / "build" / "sim" / "robots.log").read_text()
+    for robot in ("pioneer3at", "turtlebot", "youbot", "youbot_2"):
+        assert f"loaded {robot}/task_allocation ({robot}_tdl.task_allocation)" in log
+        assert f"loaded {robot}/gps ({robot}_tdl.nodes.gps)" in log
+        assert f"started {robot}/task_allocation (pid" not in log  # no process of its own
+    got = assignments(record)
+    assert got["penalty/defend_goal"] == "turtlebot" and got["penalty/shoot_ball"] == "pioneer3at", got
+    assert {got["show/spin_left"], got["show/spin_right"]} == {"youbot", "youbot_2"}
+    bx, by = last(record, "ball")
+    assert math.hypot(bx - 7.0, by) > 0.05, "the kick did not move the ball"
+    assert "Traceback" not in out
+
+
+def test_gui_without_a_display_fails_in_one_line(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["PYTHONPATH"] = str(REPO)
+    r = subprocess.run([*TDL, "sim", str(FOOTBALL), "--gui", "--build", str(tmp_path / "build")],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert r.stderr.strip() == ("tdl sim: --gui needs a display (DISPLAY is not set); run without --gui for the "
+                                "headless simulation")
+    assert not (tmp_path / "build").exists()  # refused before building anything
+    (tmp_path / "world.json").write_text('{"robots": {}}')
+    r = subprocess.run([sys.executable, "-m", "sim.bridge", "--world", str(tmp_path / "world.json"), "--gui"],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 2 and r.stderr.strip().splitlines()[-1] == "[sim] --gui needs a display (DISPLAY is not set)"
+    assert "Traceback" not in r.stderr
