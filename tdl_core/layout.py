@@ -211,8 +211,18 @@ def children(lines: list[Line], block: Block) -> list[Block]:
     inner = [ln for ln in lines[block.first + 1: block.last + 1] if not ln.blank]
     if not inner:
         return []
-    base = inner[0].indent
-    return _split(inner, lambda ln: ln.indent <= base or ln.indent <= header.indent)
+    # a new block at each line no more indented than the first inner line or the header (what
+    # _split does with that test, inline: this runs on every keystroke in a robot)
+    limit = max(inner[0].indent, header.indent)
+    result: list[Block] = []
+    start = prev = inner[0].number
+    for ln in inner:
+        if ln.indent <= limit and ln.number != start:
+            result.append(Block(start, prev))
+            start = ln.number
+        prev = ln.number
+    result.append(Block(start, prev))
+    return result
 
 
 def _split(candidates: list[Line], starts_block) -> list[Block]:

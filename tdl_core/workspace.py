@@ -90,6 +90,7 @@ class _Index:
         if replaced == []:
             self.robots, self.robots_by_name = previous.robots, previous.robots_by_name
             self.impls, self.capability = previous.impls, previous.capability
+            self.name_parts = previous.name_parts
         elif replaced is not None and len(replaced) <= 3:
             self._update_robots(previous, robot_parts, replaced)
         else:
@@ -98,9 +99,12 @@ class _Index:
             for r in self.robots:
                 self.robots_by_name[r.name].append(r)
             self.impls = defaultdict(list)
-            for p in robot_parts:
+            name_parts = defaultdict(list)
+            for j, p in enumerate(robot_parts):
                 for name, lst in p.impls.items():
                     self.impls[name].extend(lst)
+                    name_parts[name].append(j)
+            self.name_parts = {name: tuple(js) for name, js in name_parts.items()}  # which parts implement it
             self.capability = defaultdict(set)
             for name, lst in self.impls.items():
                 for r, a in lst:
@@ -168,9 +172,21 @@ class _Index:
                 names.add(name)
                 if before.signature(name) != after.signature(name):
                     changed.add(name)
+        name_parts = previous.name_parts
+        for i in replaced:
+            before, after = previous.robot_parts[i].impls.keys(), robot_parts[i].impls.keys()
+            if before != after:  # an action added or removed: which parts implement those names
+                name_parts = dict(name_parts) if name_parts is previous.name_parts else name_parts
+                for name in before - after:
+                    name_parts[name] = tuple(j for j in name_parts[name] if j != i)
+                    if not name_parts[name]:
+                        del name_parts[name]
+                for name in after - before:
+                    name_parts[name] = tuple(sorted(name_parts.get(name, ()) + (i,)))
+        self.name_parts = name_parts
         impls = dict(previous.impls)
         for name in names:
-            found = [x for p in robot_parts for x in p.impls.get(name, ())]
+            found = [x for j in name_parts.get(name, ()) for x in robot_parts[j].impls[name]]
             if found:
                 impls[name] = found
             else:
