@@ -283,7 +283,9 @@ class Server:
                 except Exception as e:  # a bug: say so, keep serving
                     log.exception("handling a message failed")
                     self.reply(c, api.error("internal", f"internal error: {type(e).__name__}"))
-                if c.rate.refused > FLOOD_CLOSE:
+                if c.rate.refused > FLOOD_CLOSE:  # said directly: queued replies die with the connection
+                    await ws.send(api.dumps(api.error("rate_limited", f"disconnected: {FLOOD_CLOSE} messages "
+                                                      f"refused in a row for flooding")))
                     await ws.close(1008, "flooding: too many messages")
                     break
         except ConnectionClosed:

@@ -75,8 +75,11 @@ def test_a_server_killed_mid_mission_and_restarted_loses_no_event(team):
             return any(x["id"] == "web1" and x["status"] == "completed" for x in ms)
         if not done(c.snapshot):
             c.wait_for(done, timeout=40)
-        status = team.status()
-        final = next(m for m in status["missions"] if m["id"] == "web1")
+        final = None
+        end = time.monotonic() + 30
+        while final is None and time.monotonic() < end:  # a loaded machine may need more than one listen
+            final = next((m for m in team.status()["missions"] if m["id"] == "web1"), None)
+        assert final is not None, "tdl mission status never saw the ledger"
         assert final["status"] == "completed"
         h = c.request(type="history")["history"]
         assert [(x["id"], x["status"], x["source"]) for x in h] == [("web1", "completed", "web")]
