@@ -17,6 +17,9 @@ from .support import (ActionRunner, Context, Loaded, _shutdown, _spin, install_e
                       report)
 
 
+TAKE_AT_ONCE = 50  # messages taken from one subscription per delivery, at most
+
+
 def _qos(latched: bool, depth: int):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -100,8 +103,10 @@ class TaskAllocationNode:
         self.pubs = {}
         for topic, (latched, depth, sub_depth) in TOPICS.items():
             self.pubs[topic] = node.create_publisher(String, topic, _qos(latched, depth), event_callbacks=quiet("pub"))
-            node.create_subscription(String, topic, lambda m, topic=topic: self.on_message(topic, m.data),
-                                     _qos(latched, sub_depth), event_callbacks=quiet("sub"))
+            subs: list = []
+            subs.append(node.create_subscription(
+                String, topic, lambda m, topic=topic, subs=subs: self.on_messages(topic, m.data, subs[0]),
+                _qos(latched, sub_depth), event_callbacks=quiet("sub")))
         self.action_token = 0
         self.action_deadline = None
         self._timed_out_token = None
@@ -114,6 +119,21 @@ class TaskAllocationNode:
         return self.node.get_clock().now().nanoseconds * 1e-9
 
     # ---------------------------------------------------------------- inputs
+    def on_messages(self, topic: str, text: str, sub) -> None:
+        """One message the executor delivered, then whatever else is waiting on its subscription,
+        taken directly (rclpy's executor rebuilds its wait set for each message it delivers: with a
+        team's heartbeats in one process, the queue grew faster than it was served)."""
+        self.on_message(topic, text)
+        for _ in range(TAKE_AT_ONCE):
+            try:
+                with sub.handle:
+                    info = sub.handle.take_message(sub.msg_type, sub.raw)
+            except Exception:  # no direct take in this rclpy, or a message it cannot take: next time
+                return
+            if info is None:
+                return
+            self.on_message(topic, info[0].data)
+
     def on_message(self, topic: str, text: str) -> None:
         try:
             msg = P.decode(text, topic)

@@ -185,7 +185,7 @@ def test_the_same_seed_gives_the_same_assignments(tmp_path):
 def test_the_thesis_scenario_with_every_robot_in_one_container(tmp_path):
     # tdl launch --container: the same nodes (each with its own name, namespace, parameters and
     # remaps) in one process, one executor; the allocation and the outcome are the same
-    code, out, record = run_sim(tmp_path, FOOTBALL, "--container")
+    code, out, record = run_sim(tmp_path, FOOTBALL, "--container", "--no-web")  # the web server is not what it tests
     assert code == 0, out[-5000:]
     assert "[tdl launch] started container1 (pid" in out, out[-3000:]
     log = (tmp_path / "build" / "sim" / "robots.log").read_text()
