@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import random
 import re
@@ -86,17 +87,28 @@ def full_run(project: Path, mission: Path, build: Path, speed: float, hosting: l
     subprocess.run([*TDL, "build", str(project), "-o", str(build)], env=env, capture_output=True, check=True)
     subprocess.run([*TDL, "launch", str(build), "--dry-run"], env=env, capture_output=True, check=True)
     t = time.monotonic()
+    record = build / "record"
     r = subprocess.run([*TDL, "sim", str(project), "--mission", str(mission), "--build", str(build), "--speed",
-                        str(speed), "--timeout", "600", *hosting], env=env, capture_output=True, text=True,
-                       timeout=1800)
+                        str(speed), "--timeout", "600", "--no-web", "--record", str(record), *hosting], env=env,
+                       capture_output=True, text=True, timeout=1800)
     wall = time.monotonic() - t
     out = r.stdout + r.stderr
-    rtf = re.findall(r"real-time factor ([\d.]+)", out)
+    rtf = re.findall(r"s of sim time in [\d.]+ s: real-time factor ([\d.]+)", out)
     took = re.findall(r"completed in ([\d.]+) s of sim time \(([\d.]+) s wall: real-time factor ([\d.]+)\)", out)
     nan = float("nan")
     return {"code": r.returncode, "wall": wall, "rtf": float(rtf[-1]) if rtf else nan,
             "mission_sim_s": float(took[-1][0]) if took else nan, "mission_rtf": float(took[-1][2]) if took else nan,
-            "tail": out[-1500:]}
+            "tail": out[-1500:], "final": final_poses(record)}
+
+
+def final_poses(record: Path) -> dict:
+    out = {}
+    for f in record.glob("trajectory_*.csv"):
+        rows = f.read_text().strip().splitlines()
+        if len(rows) > 1:
+            x, y = rows[-1].split(",")[1:3]
+            out[f.stem[len("trajectory_"):]] = (float(x), float(y))
+    return out
 
 
 def hosting(mode: str, n: int) -> list[str]:
@@ -109,6 +121,8 @@ def main() -> int:
     ap.add_argument("--speed", type=float, default=0.0, help="0: unpaced (the default)")
     ap.add_argument("--modes", nargs="+", default=["own", "robot", "container"], choices=["own", "robot", "container"],
                     help="how the robots' nodes are hosted (default: all three)")
+    ap.add_argument("--no-reference", action="store_true",
+                    help="skip the 4-robot reference run at --speed 1 (the control loops at real time)")
     args = ap.parse_args()
     rows = []
     print(f"load average before: {os.getloadavg()[0]:.1f} (2 cores here; other work may be running)")
@@ -120,9 +134,13 @@ def main() -> int:
                 project, mission = FOOTBALL, FOOTBALL / "mission.json"
             else:
                 project, mission = team_project(Path(tmp) / f"team{n}", max(1, n // 4))
+            reference = None
+            if n == 4 and not args.no_reference:  # the control loops at real time: what stable looks like
+                reference = full_run(project, mission, Path(tmp) / "build-ref", 1.0, [])
+                rows.append((n, "own", "at --speed 1: mission, sim seconds", reference["mission_sim_s"], ""))
             for mode in args.modes:
                 load = os.getloadavg()[0]
-                r = full_run(project, mission, Path(tmp) / f"build{n}", args.speed, hosting(mode, n))
+                r = full_run(project, mission, Path(tmp) / f"build{n}-{mode}", args.speed, hosting(mode, n))
                 if r["code"] != 0:
                     print(f"[{n} robots, {mode}] tdl sim exited {r['code']}:\n{r['tail']}", file=sys.stderr)
                 target = 8.0 if n <= 4 else 3.0
@@ -132,6 +150,10 @@ def main() -> int:
                 rows.append((n, mode, "mission, sim seconds", r["mission_sim_s"], ""))
                 rows.append((n, mode, "tdl sim, wall seconds (build to exit)", r["wall"], "<= 60" if n == 4 else ""))
                 rows.append((n, mode, "load average at start (1 min)", load, ""))
+                if reference is not None and reference["final"] and r["final"]:
+                    common = set(reference["final"]) & set(r["final"])
+                    worst = max(math.dist(reference["final"][k], r["final"][k]) for k in common)
+                    rows.append((n, mode, "final poses vs --speed 1, max (m)", worst, ""))
     print(f"\n{'robots':>6}  {'hosting':<9} {'measure':<40} {'value':>9}  target")
     for n, mode, what, value, target in rows:
         print(f"{n:>6}  {mode:<9} {what:<40} {value:>9.2f}  {target}")

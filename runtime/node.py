@@ -110,7 +110,9 @@ class TaskAllocationNode:
         self.action_token = 0
         self.action_deadline = None
         self._timed_out_token = None
-        self.timer = node.create_timer(0.05, self.on_tick)
+        # the agent's clock tick (timeouts, heartbeats, bid windows); messages are handled on arrival
+        tick = float(p("tick_period", 0.05).value)
+        self.timer = node.create_timer(tick if tick > 0 else 0.05, self.on_tick)
         # the auctioneer's allocation (numpy, scipy: ~0.8 s to import) is loaded now, off the
         # executor, so that neither the first auction nor a failover waits for it
         threading.Thread(target=_preload_allocation, name="tdl-preload", daemon=True).start()

@@ -168,7 +168,8 @@ def run(args) -> int:
     # heartbeats (and the time a silent robot is lost) scale with the speed: at 5x real time a
     # robot process starved of the CPU for a second must not be declared lost
     params = [f"heartbeat_period:={beat:.3f}", f"lost_timeout:={10 * beat:.3f}", f"election_delay:={3 * beat:.3f}",
-              f"bid_window:={10 * beat:.3f}", f"ack_timeout:={10 * beat:.3f}"]  # closes early when all bid
+              f"bid_window:={10 * beat:.3f}", f"ack_timeout:={10 * beat:.3f}",  # closes early when all bid
+              f"tick_period:={0.2 * beat:.3f}"]  # 5 ticks a heartbeat, as by default
     procs = Processes()
     client = None
 

@@ -164,9 +164,10 @@ LOAD_CHECK = r"""
 import json, sys
 from tdl_cli.container import Container
 plan = [e for p in json.loads(sys.argv[1]) for e in p["loads"]]
-c = Container(plan)
+broken = dict(plan[0], robot="ghost", module="ghost_tdl.task_allocation")  # cannot load: the others still do
+c = Container([broken] + plan)
 c.load_all()
-out = {}
+out = {"failures": c.failures, "loaded": len(c.loaded)}
 for entry, loaded in c.loaded:
     n = loaded.node
     out[f"{entry['robot']}/{entry['node']}"] = {
@@ -209,3 +210,5 @@ def test_a_container_loads_each_node_with_its_own_name_parameters_and_remaps(foo
         assert ta["clock_subs"] == gps["clock_subs"] == 0  # sim time from the container's one /clock
     assert got["youbot/task_allocation"]["contract"] != got["pioneer3at/task_allocation"]["contract"]
     assert got["container_clock_subs"] == 1
+    assert got["failures"] == 1 and got["loaded"] == 4
+    assert "[tdl container] cannot load ghost/gps: ModuleNotFoundError" in r.stdout
