@@ -293,3 +293,30 @@ def test_malformed_or_unexpected_runtime_messages_are_dropped_and_counted(tmp_pa
         assert [e["kind"] for e in s.recent] == ["mission", "assigned", "started"]
     finally:
         s.journal.close()
+
+
+# ------------------------------------------------------------------ fuzz: nothing but ApiError escapes
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+JSONISH = st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=20),
+                       lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=12), inner, max_size=5),
+                       max_leaves=25)
+KEYS = st.sampled_from(["v", "type", "id", "token", "composite_tasks", "mission", "composite", "limit", "name", "lat",
+                        "lng", "values", "timeout", "action_timeout"])
+MESSAGES = st.fixed_dictionaries({"v": st.sampled_from([1, 1, 1, 2, "1", None]),
+                                  "type": st.sampled_from(sorted(api.TYPES) + ["x", None])},
+                                 optional={"id": JSONISH, **{k: JSONISH for k in ["token", "mission", "composite", "limit"]},
+                                           "composite_tasks": st.lists(st.dictionaries(KEYS, JSONISH, max_size=6), max_size=3)})
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.one_of(st.text(max_size=200), st.binary(max_size=50), MESSAGES.map(lambda m: json.dumps(m, allow_nan=True))))
+def test_parse_returns_a_checked_message_or_refuses_it(text):
+    try:
+        m = api.parse(text)
+    except api.ApiError as e:
+        assert e.code and e.reason
+        return
+    assert m["type"] in api.TYPES and m["v"] == 1
+    json.dumps(m, allow_nan=False)  # what was accepted can be echoed
