@@ -45,8 +45,11 @@ class _DocIndex:
             for a in r.simple_actions:
                 self.impls[a.name].append((r, a))
         self.refs: dict[str, list[Reference]] = defaultdict(list)
+        self._plain_refs: dict[str, list[Reference]] | None = None
         # The references of each composite task, kept for the next version of the document: typing in
         # a task file makes one composite task anew, and the incremental parser keeps the others.
+        if previous is not None and self._splice(previous, doc.composite_tasks):
+            return
         old = previous._composite_refs if previous is not None else {}
         self._composite_refs: dict[int, tuple[CompositeTask, list[Reference]]] = {}
         for c in doc.composite_tasks:
@@ -56,7 +59,39 @@ class _DocIndex:
             self._composite_refs[id(c)] = entry
             for ref in entry[1]:
                 self.refs[ref.ref.name].append(ref)
-        self._plain_refs: dict[str, list[Reference]] | None = None
+
+    def _splice(self, previous: "_DocIndex", composites: tuple[CompositeTask, ...]) -> bool:
+        """`refs` from the previous version's when at most a few composite tasks, at the same places,
+        are new (a keystroke in a task file): only the lists of the action names those reference are
+        made again, with the new composite task's references where the old one's were (the order the
+        full build gives: composite tasks in order, each one's references in order). False (nothing
+        done) otherwise."""
+        old = previous.composites
+        if len(old) != len(composites):
+            return False
+        changed = [k for k, (a, b) in enumerate(zip(old, composites)) if a is not b]
+        if len(changed) > 3:
+            return False
+        refs = dict(previous.refs)
+        entries = dict(previous._composite_refs)
+        order = {id(c): k for k, c in enumerate(composites)} if changed else {}
+        order.update((id(old[k]), k) for k in changed)  # those not replaced yet
+        for k in changed:
+            gone, new = old[k], composites[k]
+            mine = [Reference(new.file, new, t, a) for t, a in new.refs()]
+            entries.pop(id(gone), None)
+            entries[id(new)] = (new, mine)
+            for name in {r.ref.name for r in previous._composite_refs[id(gone)][1]} | {r.ref.name for r in mine}:
+                lst = [r for r in refs.get(name, ()) if r.composite is not gone]
+                at = next((i for i, r in enumerate(lst) if order[id(r.composite)] > k), len(lst))
+                lst[at:at] = [r for r in mine if r.ref.name == name]
+                if lst:
+                    refs[name] = lst
+                else:
+                    refs.pop(name, None)
+        self.refs.update(refs)
+        self._composite_refs = entries
+        return True
 
     def plain_refs(self) -> dict[str, list[Reference]]:
         """`refs` as a plain dict (shared between versions: a lookup must never insert)."""
@@ -261,7 +296,8 @@ class Workspace:
         # (composite, inputs, diagnostics, index version they were validated against, unknown names?)
         self._reference_cache: dict[int, tuple] = {}
         self._composite_list: tuple | None = None  # (index version, all_composite_diagnostics of it)
-        self._unused_cache: dict[int, tuple] = {}  # id(robot) -> (robot, index.refs, its TDL301)
+        self._unused_cache: dict[int, tuple] = {}  # id(robot) -> (robot, names token, its TDL301)
+        self._used_names: tuple = (None, None)  # (index.refs, a token that changes with its names)
 
     # ----- documents
     def set_document(self, file: str, text: str) -> Document:
@@ -429,11 +465,16 @@ class Workspace:
         the same."""
         index = self._index
         refs = index.refs
+        last_refs, token = self._used_names
+        if refs is not last_refs:  # a new version of the task side: the same names referenced?
+            if last_refs is None or refs.keys() != last_refs.keys():
+                token = object()
+            self._used_names = (refs, token)
         fresh, out = {}, []
         for robot in index.robots:
             hit = self._unused_cache.get(id(robot))
-            if hit is None or hit[0] is not robot or hit[1] is not refs:
-                hit = (robot, refs, checks.unused_actions(robot, refs))
+            if hit is None or hit[0] is not robot or hit[1] is not token:
+                hit = (robot, token, checks.unused_actions(robot, refs))
             fresh[id(robot)] = hit
             out.extend(hit[2])
         self._unused_cache = fresh
