@@ -198,7 +198,8 @@ def run(args) -> int:
         client = SimClient()
         # every robot idle and placed (its gps node's lat/lng reached its bids): the first auction
         # then sees where everyone is, and the same seed gives the same assignments
-        ok = client.wait(lambda: client.sim_time() > 0 and len(client.placed()) == len(robots), 120.0)
+        ok = client.wait(lambda: client.sim_time() > 0 and len(client.placed()) == len(robots),
+                         max(120.0, 10.0 * len(robots)))  # 20 robots' 40 processes start slowly on 2 cores
         if not ok:
             print(f"tdl sim: the robots did not come up (idle: {', '.join(sorted(client.idle())) or 'none'}; "
                   f"with a position: {', '.join(sorted(client.placed())) or 'none'})",
