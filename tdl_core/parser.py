@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 import threading
 from functools import lru_cache
+from typing import NamedTuple
 from importlib import resources
 
 from lark import Lark, Token, Tree
@@ -121,6 +122,15 @@ class _Failure(Exception):
     def __init__(self, start: int, end: int, message: str, code: str = "TDL001") -> None:
         super().__init__(message)
         self.start, self.end, self.message, self.code = start, end, message, code
+
+
+class _Failed(NamedTuple):
+    """A `_Failure` as `_Builder._attempt` remembers it."""
+
+    start: int
+    end: int
+    message: str
+    code: str
 
 
 def _line_start_content(text: str, pos: int) -> int:
@@ -240,7 +250,7 @@ class _Builder:
         self._cut: dict[int, tuple[int, int]] = {}  # header line -> code lines of the actions it cut whole
         self._lifted: dict[int, list[int]] = {}  # robot header line -> header lines of the actions it lifted out
         self.base = 0
-        self._attempts: dict[tuple[str, str, int], tuple | _Failure] = {}  # see `_attempt`
+        self._attempts: dict[tuple[str, str, int], tuple] = {}  # see `_attempt`
 
     # ----- positions
     @property
@@ -428,7 +438,7 @@ class _Builder:
         if header_only:
             block = layout.Block(block.first, block.first)
         offset, fragment = self._fragment(block)
-        self.base = offset
+        self._base, self._base_line = offset, block.first  # (the `base` setter, without its search)
         if base is None:
             base = self.lines[block.first].indent
         key = (fragment, start_symbol, base)
@@ -436,13 +446,13 @@ class _Builder:
         if result is None:
             try:
                 result = _parse_fragment(fragment, start_symbol, base)
-            except _Failure as f:
-                result = f
+            except _Failure as f:  # kept as plain values: the exception holds lark's parser state
+                result = _Failed(f.start, f.end, f.message, f.code)
             # Remembered by text for the rest of the document (a generated file repeats its blocks):
             # every failure (small), and successes while few (their trees would outlive their use).
-            if isinstance(result, _Failure) or len(self._attempts) < _ATTEMPTS_KEPT:
+            if _RECOVERY_SHORTCUTS and (type(result) is _Failed or len(self._attempts) < _ATTEMPTS_KEPT):
                 self._attempts[key] = result
-        if isinstance(result, _Failure):
+        if type(result) is _Failed:
             return None, diag(result.code, result.message, self.file, self.rng(result.start, result.end))
         tree, problems = result
         self._layout(problems)
@@ -462,7 +472,7 @@ class _Builder:
         body = self.text[line.start:line.end]
         lead = len(body) - len(body.lstrip(" \t\f"))
         end = max(lead, len(body.rstrip(" \t\f\r")))  # (str.rstrip() would take a '\v' too)
-        return self.index.range(line.start + lead, line.start + end)
+        return Range(Position(number, lead), Position(number, end))  # (index.range, without its search)
 
     def _reported_in(self, block: layout.Block, since: int) -> bool:
         """Whether a diagnostic was recorded since `since`, or one of the stray lines' inside `block`.
@@ -621,7 +631,7 @@ class _Builder:
         first = next((n for n in range(block.first + 1, block.last + 1) if not self.lines[n].blank), None)
         if first is None:
             return None
-        self.base = line.start  # as parsing the block would leave it
+        self._base, self._base_line = line.start, block.first  # as parsing the block would leave it
         h, at, text = block.first, line.start, self.text
         m = _RECOVER_SA_HEAD.match(text, line.start, line.end)
         name_range = Range(Position(h, m.start(2) - at), Position(h, m.end(2) - at))
@@ -630,9 +640,16 @@ class _Builder:
         start = Position(h, m.start(1) - at)
         header = Range(start, Position(h, text.find(":", m.end(1)) + 1 - at))
         last = block.last
+        # Where the last CODE_LINE token ends: _parse_fragment strips the fragment's trailing whitespace
+        # (str.isspace: a '\v' too), and the token ends before ' \t\f\r'. A last line that is all
+        # whitespace is left to lark.
+        end = self.lines[last].end
+        while end > self.lines[last].start and text[end - 1].isspace():
+            end -= 1
+        if end == self.lines[last].start:
+            return None
         code = self._code_lines(first, last, "python")
-        # where the last CODE_LINE token ends (trailing whitespace and a CRLF's CR are not in it)
-        end = Position(last, len(self.index.line_text(last).rstrip(" \t\f\r")))
+        end = Position(last, end - self.lines[last].start)
         return Tree("built_action", [m.group(2), params, code, Range(start, end), name_range, header])
 
     def _recover_task(self, block: layout.Block) -> Task | None:
@@ -750,7 +767,7 @@ class _Builder:
         at = ln.start
         name_range = Range(Position(h, m.start(2) - at), Position(h, m.end(2) - at))
         params = tuple(Parameter(p.group(), Range(Position(h, p.start() - at), Position(h, p.end() - at)))
-                       for p in _PARAM_NAME.finditer(text, m.start(3), m.end(3)))
+                       for p in _PARAM_NAME.finditer(text, m.start(3), m.end(3))) if m.end(3) > m.start(3) else ()
         start = Position(h, m.start(1) - at)
         header = Range(start, Position(h, text.find(":", m.end(1)) + 1 - at))
         first, last = self._cut[h]
@@ -873,7 +890,7 @@ def _scanned_head(m: re.Match, line: layout.Line) -> tuple[str, Range, tuple[Par
     name_range = Range(Position(number, col + h.start(2)), Position(number, col + h.end(2)))
     c0 = col + h.start(3)
     params = tuple(Parameter(p.group(), Range(Position(number, c0 + p.start()), Position(number, c0 + p.end())))
-                   for p in _PARAM_NAME.finditer(h.group(3)))
+                   for p in _PARAM_NAME.finditer(h.group(3))) if h.end(3) > h.start(3) else ()
     return h.group(2), name_range, params
 
 

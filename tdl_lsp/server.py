@@ -98,12 +98,9 @@ class TdlServer(LanguageServer):
             # The documents just edited are always published (with their version), even when their
             # diagnostics did not change: the client learns they are current for that version, and
             # the columns of an unchanged diagnostic may still have moved in UTF-16 units.
-            changed = self.state.changed_diagnostics(force=dirty.keys())
-            # The edited documents first: their diagnostics are what the user waits for; the other
-            # files' (cross-file effects) follow in the same turn.
-            for uri in sorted(changed, key=lambda u: u not in dirty):
+            for uri, diags in self.state.changed_diagnostics(force=dirty.keys()).items():
                 self.text_document_publish_diagnostics(
-                    lsp.PublishDiagnosticsParams(uri=uri, diagnostics=changed[uri], version=dirty.get(uri)))
+                    lsp.PublishDiagnosticsParams(uri=uri, diagnostics=diags, version=dirty.get(uri)))
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
         self.settle()
