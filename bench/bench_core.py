@@ -15,6 +15,10 @@ Prints, in one process:
                file, as an editor would ask (Workspace.set_document + diagnostics): p50, p95, max;
                the loaded workspace is gc.freeze()d first, as the language server does
 With --profile, cProfile of one cold parse + check (top functions by own time and by cumulative).
+With --baseline REV (a git revision, e.g. one before a change), the same cold parse + check and the
+reparse of a robot file and of tasks.tdl, for tdl_core as it was at REV and as it is, interleaved over
+--rounds rounds, each round also timing compile(): medians, and each version's ratio to compile() in
+the same round (the machine is shared: read the ratios, not the absolute times).
 """
 
 from __future__ import annotations
@@ -43,12 +47,12 @@ from tdl_core import parser as tdl_parser  # noqa: E402
 from tdl_core.checks import all_code_blocks  # noqa: E402
 
 
-def clear_caches() -> None:
+def clear_caches(modules=(checks, tdl_parser)) -> None:
     """Empty every cache the core keeps between calls, so that a run is cold."""
-    for module in (checks, tdl_parser):
+    for module in modules:
         for value in vars(module).values():
             clear = getattr(value, "cache_clear", None)
-            if clear is not None and value is not tdl_parser._build_parser:
+            if clear is not None and getattr(value, "__name__", "") != "_build_parser":
                 clear()
 
 
@@ -69,6 +73,73 @@ def cold_check(texts: dict[str, str]) -> Workspace:
         ws.set_document(name, text)
     ws.all_diagnostics()
     return ws
+
+
+def load_baseline(rev: str, dest: str):
+    """tdl_core as it was at git revision `rev` (git archive), importable as `tdl_core_baseline`."""
+    import importlib
+    import subprocess
+    import tarfile
+
+    data = subprocess.run(["git", "-C", str(HERE.parent), "archive", rev, "tdl_core"], capture_output=True,
+                          check=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(dest, filter="data")
+    Path(dest, "tdl_core").rename(Path(dest, "tdl_core_baseline"))
+    sys.path.insert(0, dest)
+    return importlib.import_module("tdl_core_baseline")
+
+
+def compare(texts: dict[str, str], rev: str, rounds: int) -> dict:
+    """--baseline: cold parse + check and reparses, tdl_core at `rev` against the current one."""
+    import ast  # noqa: F401  (compile() below)
+    import tdl_core
+
+    with tempfile.TemporaryDirectory() as tmp:
+        base = load_baseline(rev, tmp)
+        versions = (("baseline", base), ("current", tdl_core))
+        for _, pkg in versions:
+            pkg.parser._parser()
+        sources = python_sources(texts)
+        robot_name = sorted(n for n in texts if n.startswith("robot"))[0]
+
+        def cold(pkg):
+            clear_caches((pkg.checks, pkg.parser))
+            ws = pkg.Workspace()
+            for name, text in texts.items():
+                ws.set_document(name, text)
+            return ws.all_diagnostics()
+
+        same = [(d.code, d.range.start.line, d.range.start.column) for d in cold(base)] == \
+               [(d.code, d.range.start.line, d.range.start.column) for d in cold(tdl_core)]
+        times: dict[str, list[float]] = {}
+        for _ in range(rounds):
+            gc.collect()
+            t0 = time.perf_counter()
+            for src in sources:
+                compile(src, "<tdl>", "exec")
+            times.setdefault("compile", []).append(time.perf_counter() - t0)
+            for label, pkg in versions:
+                for what, fn in (("cold", lambda: cold(pkg)),
+                                 ("robot", lambda: pkg.parse_document(robot_name, texts[robot_name])),
+                                 ("tasks", lambda: pkg.parse_document("tasks.tdl", texts["tasks.tdl"]))):
+                    gc.collect()
+                    t0 = time.perf_counter()
+                    fn()
+                    times.setdefault(f"{label}_{what}", []).append(time.perf_counter() - t0)
+    out = {"rounds": rounds, "same_diagnostics": same, "compile_ms": statistics.median(times["compile"]) * 1000}
+    lines = {"robot": texts[robot_name].count("\n"), "tasks": texts["tasks.tdl"].count("\n")}
+    for label, _ in versions:
+        out[f"{label}_cold_ms"] = statistics.median(times[f"{label}_cold"]) * 1000
+        out[f"{label}_cold_to_compile"] = statistics.median(
+            [a / c for a, c in zip(times[f"{label}_cold"], times["compile"])])
+        for what in ("robot", "tasks"):
+            out[f"{label}_{what}_ms"] = statistics.median(times[f"{label}_{what}"]) * 1000
+            out[f"{label}_{what}_lines_per_s"] = lines[what] / statistics.median(times[f"{label}_{what}"])
+    for what in ("cold", "robot", "tasks"):
+        out[f"{what}_current_to_baseline"] = statistics.median(
+            [c / b for c, b in zip(times[f"current_{what}"], times[f"baseline_{what}"])])
+    return out
 
 
 def percentile(values: list[float], p: float) -> float:
@@ -126,7 +197,26 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--edits", type=int, default=200)
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    ap.add_argument("--baseline", metavar="REV", help="compare with tdl_core at this git revision, interleaved")
+    ap.add_argument("--rounds", type=int, default=5, help="rounds of the --baseline comparison")
     args = ap.parse_args(argv)
+    if args.baseline:
+        with tempfile.TemporaryDirectory() as tmp:
+            paths = synthetic.make_workspace(tmp, args.robots, args.actions, args.composites, args.seed)
+            texts = {p.name: p.read_text(encoding="utf-8") for p in paths}
+        r = compare(texts, args.baseline, args.rounds)
+        if args.json:
+            print(json.dumps(r, indent=2))
+            return 0
+        print(f"{args.baseline} against the working tree, medians of {r['rounds']} interleaved rounds "
+              f"(same diagnostics: {r['same_diagnostics']}); compile() {r['compile_ms']:.1f} ms")
+        for label in ("baseline", "current"):
+            print(f"  {label:9s} cold {r[f'{label}_cold_ms']:8.1f} ms = {r[f'{label}_cold_to_compile']:.2f}x compile()"
+                  f"   robot file {r[f'{label}_robot_ms']:6.1f} ms ({r[f'{label}_robot_lines_per_s']:,.0f} lines/s)"
+                  f"   tasks.tdl {r[f'{label}_tasks_ms']:6.1f} ms ({r[f'{label}_tasks_lines_per_s']:,.0f} lines/s)")
+        print(f"  current / baseline: cold {r['cold_current_to_baseline']:.2f}, robot file "
+              f"{r['robot_current_to_baseline']:.2f}, tasks.tdl {r['tasks_current_to_baseline']:.2f}")
+        return 0
 
     results: dict[str, float] = {}
     t0 = time.perf_counter()
