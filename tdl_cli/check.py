@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import sys
@@ -63,11 +64,16 @@ def collect(paths: list[str], hints: bool = True):
 def report(ws, load_errors, diags, fmt: str, out=sys.stdout) -> int:
     """Print diagnostics; return 1 if any error (or unreadable input), else 0."""
     if fmt == "json":
-        rows = [as_json(d) for d in diags]
-        rows += [{"file": e.path, "line": 1, "column": 1, "end_line": 1, "end_column": 1, "severity": "error",
-                  "code": "TDL000", "message": e.message} for e in load_errors]
-        # One diagnostic per line (json.dump with indent= is pure Python: 9 s for 100k diagnostics).
-        out.write("[\n" + ",\n".join("  " + json.dumps(r) for r in rows) + "\n]\n" if rows else "[]\n")
+        rows = itertools.chain((as_json(d) for d in diags), (
+            {"file": e.path, "line": 1, "column": 1, "end_line": 1, "end_column": 1, "severity": "error",
+             "code": "TDL000", "message": e.message} for e in load_errors))
+        # One diagnostic per line (json.dump with indent= is pure Python: 9 s for 100k diagnostics),
+        # written as made: 60k diagnostics were 60k dicts and one string of them all at once.
+        sep = "[\n  "
+        for r in rows:
+            out.write(sep + json.dumps(r))
+            sep = ",\n  "
+        out.write("[]\n" if sep == "[\n  " else "\n]\n")
     else:
         for e in load_errors:
             # file:1:1 so that editors' problem matchers place it too
@@ -94,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
     gc.disable()  # loading allocates what it keeps: collections would free nothing (~13% of a check)
     try:
         ws, load_errors, diags = collect(args.paths, hints=not args.no_hints)
+        # and so does the report, whose rows would each trigger collections over the whole model
+        return report(ws, load_errors, diags, args.format)
     finally:
         gc.enable()
-    return report(ws, load_errors, diags, args.format)

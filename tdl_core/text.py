@@ -15,13 +15,13 @@ TAB_WIDTH = 4
 """Width of a tab when indentation of TDL lines is compared (VS Code's default)."""
 
 
-@dataclass(frozen=True, order=True)
+@dataclass(frozen=True, order=True, slots=True)
 class Position:
     line: int
     column: int
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Range:
     start: Position
     end: Position
