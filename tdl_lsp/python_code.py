@@ -542,7 +542,7 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
         return cached.out
     old_robots = cached.robots if cached is not None else {}
     old_blocks = cached.blocks if cached is not None else {}
-    robots: dict[int, tuple[Robot, list[Diagnostic]]] = {}
+    robots: dict[int, tuple[Robot, list[Diagnostic], list[tuple]]] = {}  # id -> (robot, warnings, block keys)
     blocks: dict[tuple, tuple[int, list[Diagnostic]]] = {}
     deadline = None
     if sum(len(r.simple_actions) + len(r.ros_nodes) + 1 for r in doc.robots) > LINT_BUDGETED_BLOCKS:
@@ -555,8 +555,11 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
         if hit is not None and hit[0] is robot:
             robots[id(robot)] = hit
             out.extend(hit[1])
+            for key in hit[2]:  # its blocks stay known by text too (the robot may move next time)
+                blocks[key] = old_blocks[key]
             continue
         mine: list[Diagnostic] = []
+        keys: list[tuple] = []
         complete = True
         known: dict[str, frozenset[str] | None] = {}
         for block, action in _python_blocks(robot):
@@ -573,12 +576,13 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
                 linted += 1
                 entry = (block.first_line, lint_block(doc.file, robot, block, action))
             blocks[key] = entry
+            keys.append(key)
             first, diags = entry
             if diags and first != block.first_line:
                 diags = _shift_lines(diags, block.first_line - first)
             mine.extend(diags)
         if complete:
-            robots[id(robot)] = (robot, mine)
+            robots[id(robot)] = (robot, mine, keys)
         out.extend(mine)
     if len(_LINTED) > 64:
         _LINTED.clear()

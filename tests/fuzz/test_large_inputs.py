@@ -1,0 +1,210 @@
+"""Issue 13 item 2: work grows linearly with the input, and the shortcuts that make big hostile inputs
+cheap change nothing.
+
+No wall time is asserted: each test counts work (Python function calls, lark parses, the bytes lark
+reads, peak traced memory) for an input of N and of 4N robots and fails when it grows more than about
+4x. bench/bench_hostile.py measures the time and memory of the 5 MB inputs themselves.
+"""
+
+from __future__ import annotations
+
+import gc
+import io
+import random
+import sys
+import tracemalloc
+
+import pytest
+
+from tdl_core import Workspace, parser
+from tdl_core.diagnostics import Diagnostic, Severity
+from tdl_core.model import CodeBlock, Document, Robot, SimpleAction
+from tdl_core.text import Position, Range
+from tdl_lsp import python_code
+from tdl_lsp.state import ServerState
+
+from . import hostile, targets
+
+GROWTH = 4.6  # what 4x the input may cost at most (a quadratic step would show as 16x)
+
+
+def _check(text: str) -> str:
+    """What `tdl check --format json` does with one file's text, in process."""
+    from tdl_cli import check
+
+    ws = Workspace()
+    ws.set_document("/tmp/big.tdl", text)
+    diags = ws.all_diagnostics()
+    out = io.StringIO()
+    check.report(ws, [], diags, "json", out)
+    return out.getvalue()
+
+
+def _calls(fn, *args) -> int:
+    """Python and C function calls made by fn(*args)."""
+    count = 0
+
+    def profile(frame, event, arg):
+        nonlocal count
+        if event in ("call", "c_call"):
+            count += 1
+
+    sys.setprofile(profile)
+    try:
+        fn(*args)
+    finally:
+        sys.setprofile(None)
+    return count
+
+
+def _peak(fn, *args) -> int:
+    gc.collect()
+    tracemalloc.start()
+    try:
+        fn(*args)
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+INPUTS = {
+    "an error in every robot": lambda n: hostile.error_in_every_robot(n),
+    "valid": lambda n: hostile.valid_file(n, 5),
+    "robots and tasks (TDL108)": lambda n: hostile.robots_and_tasks(n),
+    "parameters": lambda n: hostile.many_parameters(n * 20),
+    "duplicate parameters": lambda n: hostile.many_parameters(n * 20, distinct=False),
+    "robots with setup:": lambda n: hostile.robots_with_setup(n),
+}
+
+
+@pytest.mark.parametrize("name", INPUTS)
+def test_tdl_check_work_grows_linearly(name):
+    make = INPUTS[name]
+    _check(make(10))  # parser tables, caches
+    small, big = make(100), make(400)
+    calls = _calls(_check, big) / _calls(_check, small)
+    memory = _peak(_check, big) / _peak(_check, small)
+    assert calls < GROWTH, f"{name}: 4x the input made {calls:.1f}x the calls"
+    assert memory < GROWTH, f"{name}: 4x the input took {memory:.1f}x the peak memory"
+
+
+def _lark_work(text: str) -> tuple[int, int]:
+    """(lark parses, characters lark read) while parsing `text`."""
+    seen = [0, 0]
+    real = parser._parse_fragment
+
+    def counting(fragment, *args, **kwargs):
+        seen[0] += 1
+        seen[1] += len(fragment)
+        return real(fragment, *args, **kwargs)
+
+    parser._parse_fragment = counting
+    try:
+        parser.parse_document("f.tdl", text)
+    finally:
+        parser._parse_fragment = real
+    return seen[0], seen[1]
+
+
+def test_error_recovery_parses_each_robot_once():
+    """A robot whose first action lacks its ':' is parsed once as a whole (which fails); its header, the
+    well-formed action and the repeated broken one need no parse of their own. Before: four parses."""
+    parses, chars = _lark_work(hostile.error_in_every_robot(400))
+    assert parses <= 400 + 2  # (+ the whole-file attempt)
+    parser._RECOVERY_SHORTCUTS = False
+    try:
+        parses_before, _ = _lark_work(hostile.error_in_every_robot(400))
+    finally:
+        parser._RECOVERY_SHORTCUTS = True
+    assert parses_before >= 4 * 400
+
+
+def _both(text: str) -> tuple[Document, Document]:
+    a = parser.parse_document("f.tdl", text)
+    parser._RECOVERY_SHORTCUTS = False
+    try:
+        b = parser.parse_document("f.tdl", text)
+    finally:
+        parser._RECOVERY_SHORTCUTS = True
+    return a, b
+
+
+EDGES = [
+    hostile.error_in_every_robot(30),
+    # a body whose last line ends in a vertical tab (lark's fragment is str.rstrip()ed)
+    "robot r:\n    simpleAction a()\n        x\n    simpleAction b(p, q):\n        y = 1\x0b\n",
+    # a last body line of whitespace only, a comment line last, CRLF, tabs
+    "robot r:\n    simpleAction a()\n    simpleAction b():\n        y\n        \x0b\x0b\n",
+    "robot r:\n    simpleAction a(\n    simpleAction b():\n        y\n        # done\n",
+    "robot r:\r\n\tsimpleAction a()\r\n\tsimpleAction b( p ,q, ):  # c\r\n\t\ty \r\n",
+    # headers the shortcut must leave to lark
+    "robot r:   # c\n    simpleAction a()\n    simpleAction b():\n        y\n",
+    "robot r-x:\n    simpleAction a()\n    simpleAction b():\n        y\n",
+    "robot r:\nsimpleAction a()\n    simpleAction b():\n        y\n",
+    "robot r\n    simpleAction a():\n        y\n    simpleAction b()\n",
+    "  robot r:\n    simpleAction a():\n        y\n    bad line\n",
+    "robot r:\n    simpleAction a()\f:\n        y\n    simpleAction b():\n        y\n      z\n",
+]
+
+
+@pytest.mark.parametrize("text", EDGES)
+def test_recovery_shortcuts_change_nothing_on_edge_cases(text):
+    a, b = _both(text)
+    assert a == b and a.diagnostics == b.diagnostics
+
+
+def test_recovery_shortcuts_change_nothing_on_mutated_files():
+    rng = random.Random(1313)
+    seeds = targets.seed_texts()
+    for _ in range(60):
+        text = targets.mutate(rng.choice(seeds), rng, rng.randrange(1, 40))
+        a, b = _both(text)
+        assert a == b and a.diagnostics == b.diagnostics, text
+
+
+# ----------------------------------------------------------------------------- the language server
+
+
+def test_lint_budget_finishes_with_what_an_unbudgeted_lint_finds(monkeypatch):
+    """A large document's TDL204 warnings come a budget at a time (LINT_BUDGET_S per call), and
+    when none is pending any more they are those of one unbudgeted lint; a block that moved keeps its
+    warnings, shifted."""
+    robots = "".join(f"robot r{i}:\n    simpleAction a{i}(x):\n        import os\n        return y{i}\n"
+                     for i in range(40))
+    doc = parser.parse_document("file:///a.tdl", robots)
+    python_code._LINTED.clear()
+    full = python_code.lint_document(doc)
+    assert len(full) == 80  # an unused import and an undefined name per action
+    monkeypatch.setattr(python_code, "LINT_BUDGETED_BLOCKS", 10)
+    monkeypatch.setattr(python_code, "LINT_BUDGET_S", 0.0)  # one block per call
+    python_code._LINTED.clear()
+    python_code.lint_source.cache_clear()
+    rounds, got = 0, python_code.lint_document(doc)
+    while python_code.lint_pending([doc.file]):
+        rounds += 1
+        got = python_code.lint_document(doc)
+    assert rounds >= 39 and got == full
+    monkeypatch.setattr(python_code, "LINT_BUDGETED_BLOCKS", 10**9)
+    moved = parser.parse_document("file:///a.tdl", "\n\n" + robots)
+    python_code.lint_source.cache_clear()
+    calls = _calls(python_code.lint_document, moved)
+    shifted = python_code.lint_document(moved)
+    assert [(d.message, d.range.start.line - 2, d.range.start.column) for d in shifted] == \
+        [(d.message, d.range.start.line, d.range.start.column) for d in full]
+    assert calls < _calls(lambda: (python_code._LINTED.clear(), python_code.lint_document(moved))) / 5
+
+
+def test_a_publish_converts_only_the_diagnostics_that_changed():
+    s = ServerState()
+    uri = "file:///tmp/e.tdl"
+    s.set_text(uri, hostile.error_in_every_robot(50))
+    first = s.changed_diagnostics(force=[uri])[uri]
+    text = s.text(uri).replace("robot r7:", "robot r7x:")
+    s.set_text(uri, text)
+    again = s.changed_diagnostics(force=[uri])[uri]
+    assert len(again) == len(first) == 50
+    reused = sum(1 for a, b in zip(first, again) if a is b)
+    assert reused >= 45  # the robots not edited: the same objects, not converted again
+    fresh = ServerState()
+    fresh.set_text(uri, text)
+    assert again == fresh.changed_diagnostics(force=[uri])[uri]
