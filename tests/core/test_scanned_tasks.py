@@ -134,3 +134,50 @@ def test_lifted_actions_keep_their_model():
         for damaged in [text[:edit] + text[edit + 1:]] + [text[:edit] + c + text[edit:] for c in " \tx:\n"]:
             fast, slow = _skeleton_both(damaged)
             assert fast == slow, repr(damaged)
+
+
+def test_an_edited_workspace_equals_a_fresh_one(tmp_path):
+    """The keystroke shortcuts of tdl_core.workspace (an index updated from the previous version's,
+    a task file's reference lists spliced, composite-task and TDL301 results reused) give the index
+    and the diagnostics of a Workspace that reads the same texts afresh, edit after edit: typing,
+    deleting, line breaks, renames, in robot files and in the task file."""
+    import random
+    import re
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    from synthetic import make_workspace
+
+    from tdl_core import Workspace
+
+    texts = {p.name: p.read_text(encoding="utf-8") for p in make_workspace(tmp_path, 5, 6, 16, 3)}
+    ws = Workspace()
+    for name, text in texts.items():
+        ws.set_document(name, text)
+    ws.all_diagnostics()
+
+    def shape(w):
+        index = w._index
+        return ({k: [(r.file, r.composite.range, r.task.name, r.ref.range) for r in v] for k, v in index.refs.items()},
+                {k: [(r.name, a.range) for r, a in v] for k, v in index.impls.items()},
+                {k: sorted(v) for k, v in index.capability.items()}, w.all_diagnostics())
+
+    rng = random.Random(12)
+    for _ in range(120):
+        name = "tasks.tdl" if rng.random() < 0.5 else rng.choice(sorted(texts))
+        text = texts[name]
+        names = list(re.finditer(r"simpleAction (\w+)|^\s+(\w+)\(", text, re.M))
+        if rng.random() < 0.2 and names:
+            m = rng.choice(names)
+            g = 1 if m.group(1) else 2
+            text = text[:m.end(g)] + rng.choice("XY") + text[m.end(g):]
+        else:
+            pos = rng.randrange(len(text))
+            text = text[:pos] + rng.choice(["x", "", "\n", "(", '"', " "]) + text[pos + rng.randint(0, 1):]
+        texts[name] = text
+        ws.set_document(name, text)
+        fresh = Workspace()
+        for n, t in texts.items():
+            fresh.set_document(n, t)
+        assert shape(ws) == shape(fresh)
