@@ -2,15 +2,17 @@
 # Both create .venv and install the project (editable) with its test dependencies when missing.
 
 SHELL := /bin/bash
-# The first Python that actually runs: 3.12 (what the ROS 2 Jazzy wheels are built for) if there is
-# one (pyenv's shims only run versions that are selected, so its install folders are tried too).
-PYTHON ?= $(shell for p in python3.12 $(wildcard $(HOME)/.pyenv/versions/3.12*/bin/python3.12) /usr/bin/python3.12 python3; do \
+# The first Python that actually runs, 3.11 first: every dependency has a wheel for it (pybullet has
+# none for 3.12, where pip builds it from source, about 10 minutes), the ROS 2 Jazzy wheels included;
+# then 3.12. pyenv's shims only run versions that are selected, so its install folders are tried too.
+PYTHON ?= $(shell for p in python3.11 $(wildcard $(HOME)/.pyenv/versions/3.11*/bin/python3.11) /usr/bin/python3.11 \
+                   python3.12 $(wildcard $(HOME)/.pyenv/versions/3.12*/bin/python3.12) /usr/bin/python3.12 python3; do \
             $$p -c 'import sys; assert sys.version_info >= (3, 10)' >/dev/null 2>&1 && { command -v $$p; break; }; done)
 VENV := .venv
 PY := $(VENV)/bin/python
-# ROS 2 Jazzy comes from the ros-jazzy-* wheels (Python 3.12, Linux x86_64/aarch64). Set ROS=0 on a
-# machine with a system ROS 2 Jazzy (or where the wheels do not exist) to skip them.
-ROS ?= $(shell $(PYTHON) -c 'import sys,platform; print(int(sys.version_info[:2]==(3,12) and sys.platform=="linux" and platform.machine() in ("x86_64","aarch64")))')
+# ROS 2 Jazzy comes from the ros-jazzy-* wheels (Python 3.11 or 3.12, Linux x86_64/aarch64). Set ROS=0
+# on a machine with a system ROS 2 Jazzy (or where the wheels do not exist) to skip them.
+ROS ?= $(shell $(PYTHON) -c 'import sys,platform; print(int(sys.version_info[:2] in ((3,11),(3,12)) and sys.platform=="linux" and platform.machine() in ("x86_64","aarch64")))')
 comma := ,
 EXTRAS := test$(if $(filter 1,$(ROS)),$(comma)ros)
 
