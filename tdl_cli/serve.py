@@ -29,6 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     logging.basicConfig(level=logging.INFO, format="[tdl serve] %(levelname)s %(message)s", stream=sys.stderr)
+    logging.getLogger("websockets").setLevel(logging.WARNING)  # not a line per connection and HTTP response
     build = Path(args.build)
     if not (build / "mission" / "tasks.json").exists():
         print(f"tdl serve: {build}/mission/tasks.json not found: run `tdl build PROJECT -o {build}` first",
