@@ -21,7 +21,9 @@ medians over the rounds (the machine is shared: ratios within a round are what t
                                       diagnostics in a fresh process, against CPython compile() of
                                       the robot.py and node modules `tdl build` generates from it, in
                                       another fresh process (reading excluded); also the in-process
-                                      bench_core measure (cold parse + check / compile() of the blocks)
+                                      bench_core measure (cold parse + check / compile() of the blocks);
+                                      and the same load as `tdl check` and `tdl-lsp` do it (the LALR
+                                      tables from the per-user grammar cache, no gc while loading)
 """
 
 from __future__ import annotations
@@ -112,13 +114,19 @@ print(json.dumps({{"times_ms": times}}))
 """
 
 TDL_FIRST = """
-import json, sys, time
+import gc, json, sys, time
 t0 = time.perf_counter()
 from tdl_core.files import load_workspace
 t1 = time.perf_counter()
+{edge}
 ws, errors = load_workspace([{path!r}])
 diags = ws.all_diagnostics()
 t2 = time.perf_counter()
+"""
+# What `tdl check` and `tdl-lsp` do around the same load (tdl_cli/check.py, tdl_lsp/server.py): the LALR
+# tables from the per-user cache, and no garbage collection while the model is built.
+EDGE = "from tdl_core.parser import enable_grammar_cache; enable_grammar_cache(); gc.disable()"
+TDL_FIRST += """
 print(json.dumps({{"import_ms": (t1 - t0) * 1000, "build_ms": (t2 - t1) * 1000, "diagnostics": len(diags),
                   "errors": sum(d.is_error for d in diags)}}))
 """
@@ -185,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
                 t = run_json([str(node), "run.mjs", "repeat", str(big), str(args.repeat)], cwd=LANGIUM_DIR)
                 add("big", "langium", median(t["times_ms"][3:]))
             # small files: first build in a fresh process, then a whole check process
-            t = run_json([PY, "-c", TDL_FIRST.format(path=str(small))])
+            t = run_json([PY, "-c", TDL_FIRST.format(path=str(small), edge="")])
             add("first", "tdl", t["build_ms"])
             if node:
                 t = run_json([str(node), "run.mjs", "first", str(small)], cwd=LANGIUM_DIR)
@@ -194,10 +202,13 @@ def main(argv: list[str] | None = None) -> int:
             if node:
                 add("process", "langium", wall([str(node), str(LANGIUM_DIR / "run.mjs"), "check", str(small)]))
             # the 22.8k-line workspace against CPython compile() of what tdl build makes of it
-            t = run_json([PY, "-c", TDL_FIRST.format(path=str(ws22))])
+            t = run_json([PY, "-c", TDL_FIRST.format(path=str(ws22), edge="")])
             add("ws22", "tdl", t["build_ms"])
+            t = run_json([PY, "-c", TDL_FIRST.format(path=str(ws22), edge=EDGE)])
+            add("ws22edge", "tdl", t["build_ms"])
             t = run_json([PY, "-c", COMPILE.format(paths=generated)])
             add("ws22", "compile", t["compile_ms"])
+            add("ws22edge", "compile", t["compile_ms"])
             sizes["generated_py_lines"] = t["lines"]
             print(f"round {r + 1}/{args.rounds} done", file=sys.stderr)
 
@@ -215,6 +226,8 @@ def main(argv: list[str] | None = None) -> int:
         (f"{sizes['small_files']} small files, whole `tdl check` process", "process", "langium"),
         (f"{sizes['ws22_lines']}-line workspace, fresh process, vs compile() of its "
          f"{sizes['generated_py_files']} generated modules", "ws22", "compile"),
+        (f"the same, loaded as `tdl check` and `tdl-lsp` load it (grammar cache, no gc while loading)",
+         "ws22edge", "compile"),
     ]
     result = {"sizes": sizes, "rounds": args.rounds, "langium": None if node is None else LANGIUM_VERSION,
               "skipped": why or None, "rows": []}
