@@ -17,8 +17,7 @@ export class Connection {
     this.onState("connecting");
     ws.onopen = () => {
       this.delay = 500;
-      this.onState("connected");
-      this.request({ type: "hello", token: this.token || null }).catch(() => {});
+      this.onState("connected"); // the app says hello once the snapshot is in (main.js)
     };
     ws.onmessage = (ev) => {
       let m;
