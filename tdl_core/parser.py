@@ -875,7 +875,7 @@ def _line_patterns() -> tuple[re.Pattern, re.Pattern, re.Pattern]:
     after a line's indentation, the token in group 1."""
     global _LINE_PATTERNS
     if _LINE_PATTERNS is None:
-        lark, _ = _parser()
+        lark, _ = _parser(True)  # the whole-file parse's: a valid workspace needs no other grammar built
         _LINE_PATTERNS = tuple(re.compile(r"[ \t\f]*(" + lark.get_terminal(name).pattern.to_regexp() + ")")
                                for name in ("COMPOSITE_LINE", "TASK_LINE", "REF_LINE"))
     return _LINE_PATTERNS
