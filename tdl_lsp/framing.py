@@ -71,6 +71,10 @@ class StreamReader:
         self._buffer += data
         return True
 
+    def pending(self) -> bool:
+        """Whether input was read ahead (the next message, or part of it, is already here)."""
+        return bool(self._buffer)
+
     async def readline(self, limit: int) -> bytes:
         """One line, its terminator included; b"" at end of input. Longer than `limit`: FramingError."""
         while True:
@@ -102,6 +106,9 @@ class AsyncStreamReader:
 
     def __init__(self, reader: asyncio.StreamReader) -> None:
         self.reader = reader
+
+    def pending(self) -> bool:
+        return bool(getattr(self.reader, "_buffer", b"?"))  # (asyncio's own read-ahead buffer)
 
     async def readline(self, limit: int) -> bytes:
         try:
@@ -261,6 +268,10 @@ async def serve(stop_event: threading.Event, reader, server) -> None:
         # Twice: a timer due now is made ready after this task's next step in the same iteration.
         await asyncio.sleep(0)
         await asyncio.sleep(0)
+        pending = getattr(reader, "pending", None)
+        drained = getattr(server, "input_drained", None)
+        if pending is not None and drained is not None and not pending():
+            drained()  # nothing more read ahead: what the messages scheduled need not wait
 
 
 def start_io(server, stdin=None, stdout=None) -> None:

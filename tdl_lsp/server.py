@@ -54,6 +54,7 @@ class TdlServer(LanguageServer):
         self.state = ServerState()
         self.pull = False  # the client asks for diagnostics itself (textDocument/diagnostic)
         self._pending: asyncio.TimerHandle | None = None
+        self._debounced = False  # the pending publish is an edit's (DEBOUNCE_S), not a lint round's
         self._dirty_versions: dict[str, int | None] = {}
         self.shutdown_received = False
         self._idle: asyncio.TimerHandle | None = None
@@ -70,9 +71,18 @@ class TdlServer(LanguageServer):
         if self._pending is not None:
             self._pending.cancel()
         self._pending = loop.call_later(delay, self.publish)
+        self._debounced = delay == DEBOUNCE_S
         if self._idle is not None:
             self._idle.cancel()
         self._idle = loop.call_later(IDLE_GC_S, self.idle_gc)
+
+    def input_drained(self) -> None:
+        """Called by the message loop (tdl_lsp.framing.serve) when no further message has been read
+        ahead: an edit's publish need not wait out the debounce, which is there to coalesce the
+        messages of a burst that are already in the buffer (those are read first, then this)."""
+        if self._pending is not None and self._debounced:
+            self._pending.cancel()
+            self.publish()
 
     def idle_gc(self) -> None:
         self._idle = None
