@@ -9,6 +9,7 @@ their own conventions at their edge (1-based for humans in the CLI, UTF-16 colum
 from __future__ import annotations
 
 import bisect
+from itertools import accumulate
 from dataclasses import dataclass
 
 TAB_WIDTH = 4
@@ -41,12 +42,9 @@ class LineIndex:
 
     def __init__(self, text: str) -> None:
         self.text = text
-        starts = [0]
-        find = text.find
-        i = find("\n")
-        while i != -1:
-            starts.append(i + 1)
-            i = find("\n", i + 1)
+        # each line's start: the running sum of the lengths of the lines before it, newlines included
+        starts = list(accumulate([len(line) + 1 for line in text.split("\n")], initial=0))
+        starts.pop()
         self.line_starts = starts
 
     @property
