@@ -465,7 +465,21 @@ def _spin(executor, rclpy, until: threading.Event | None = None) -> None:
         pass
 
 
-def _shutdown(executor, node, rclpy) -> None:
+SHUTDOWN_GRACE = 5.0  # seconds the node's teardown may take before the process just exits
+
+
+def _shutdown(executor, node, rclpy, code: int = 0) -> None:
+    """Tear the node down; a teardown that hangs (Fast DDS deleting a writer while peers die at the
+    same moment: seen with 40 robot processes stopped at once) ends the process after
+    SHUTDOWN_GRACE, with `code`, rather than leaving it behind."""
+    def watchdog() -> None:
+        sys.stderr.write(f"tdl: shutdown did not finish in {SHUTDOWN_GRACE:g} s; exiting\n")
+        sys.stderr.flush()
+        os._exit(code)
+
+    timer = threading.Timer(SHUTDOWN_GRACE, watchdog)
+    timer.daemon = True
+    timer.start()
     try:
         executor.shutdown(timeout_sec=1.0)
     except Exception:
@@ -475,6 +489,7 @@ def _shutdown(executor, node, rclpy) -> None:
     except Exception:
         pass
     rclpy.try_shutdown()
+    timer.cancel()
 
 
 def action_call_problem(module, name: str, argc: int) -> str | None:
@@ -619,5 +634,6 @@ def run_node(module, node_name: str, args=None) -> int:
             loaded.stop()
         else:
             module.tdl.stop()
-        _shutdown(executor, node, rclpy)
-    return 1 if loaded is not None and loaded.failed.is_set() else 0
+        code = 1 if loaded is not None and loaded.failed.is_set() else 0
+        _shutdown(executor, node, rclpy, code)
+    return code

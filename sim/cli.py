@@ -95,7 +95,7 @@ class Processes:
                     os.killpg(c.pid, sig)
                 except OSError:
                     pass
-            end = time.monotonic() + 10.0
+            end = time.monotonic() + 20.0  # tdl launch escalates SIGINT, SIGTERM, SIGKILL 5 s apart: let it
             while time.monotonic() < end and any(c.poll() is None for c in alive):
                 time.sleep(0.05)
 

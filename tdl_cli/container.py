@@ -139,6 +139,15 @@ class Container:
                     self._unload(entry, loaded)
 
     def shutdown(self) -> None:
+        def watchdog() -> None:  # a teardown that hangs in DDS must not leave the process behind
+            _say("shutdown did not finish in 10 s; exiting")
+            import os
+
+            os._exit(1 if self.failures else 0)
+
+        timer = threading.Timer(10.0, watchdog)
+        timer.daemon = True
+        timer.start()
         for _, loaded in self.loaded:  # every robot says it goes offline
             try:
                 loaded.stop()
@@ -161,6 +170,7 @@ class Container:
             except Exception:
                 pass
         self.rclpy.try_shutdown()
+        timer.cancel()
 
 
 def main(argv=None) -> int:

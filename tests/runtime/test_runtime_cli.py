@@ -212,3 +212,19 @@ def test_a_container_loads_each_node_with_its_own_name_parameters_and_remaps(foo
     assert got["container_clock_subs"] == 1
     assert got["failures"] == 1 and got["loaded"] == 4
     assert "[tdl container] cannot load ghost/gps: ModuleNotFoundError" in r.stdout
+
+
+def test_a_teardown_that_hangs_ends_the_process_anyway():
+    # Fast DDS deleting a writer while 40 peers die at once hung a robot process for good: the
+    # teardown has a grace period, then the process exits with the status it meant to
+    code = ("import threading, runtime.support as s\n"
+            "s.SHUTDOWN_GRACE = 0.3\n"
+            "class Hang:\n"
+            "    def shutdown(self, timeout_sec=None): pass\n"
+            "    def destroy_node(self): threading.Event().wait()\n"
+            "class R:\n"
+            "    def try_shutdown(self): pass\n"
+            "s._shutdown(Hang(), Hang(), R(), 3)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                       env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert r.returncode == 3 and "shutdown did not finish in 0.3 s; exiting" in r.stderr, r.stderr
