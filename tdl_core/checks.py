@@ -226,12 +226,12 @@ def _name_too_long(kind: str, name: str, file: str, rng) -> Diagnostic | None:
 _warnings_ignored = False
 
 
-def _check_python_blocks(doc: Document) -> None:
-    """Fill python_syntax_error's cache for every Python block of `doc` under one catch_warnings
+def _check_python_blocks(robots) -> None:
+    """Fill python_syntax_error's cache for every Python block of `robots` under one catch_warnings
     (entering it costs about as much as parsing a small block: once per block made a cold check of a
     large workspace half as slow again)."""
     global _warnings_ignored
-    sources = [b.dedented for r in doc.robots for b in r.code_blocks() if b.language == "python"]
+    sources = [b.dedented for r in robots for b in r.code_blocks() if b.language == "python"]
     if len(sources) < 2 or _warnings_ignored:
         return
     with warnings.catch_warnings():
@@ -244,61 +244,98 @@ def _check_python_blocks(doc: Document) -> None:
             _warnings_ignored = False
 
 
+# file -> {id(robot): (robot, its diagnostics)} of the last check_document of that file, when an editor
+# asked for it (`remember_robot_checks`): a robot object the incremental parser handed out again (its
+# block's text unchanged, at the same lines) is not checked again. Off by default: a one-shot check
+# would only pay its memory.
+_ROBOT_CHECKS: dict[str, dict[int, tuple]] | None = None
+
+
+def remember_robot_checks(on: bool = True) -> None:
+    """Keep each robot's per-document diagnostics for the next version of its file (the language
+    server: a keystroke in a 5 MB file re-checks the robot typed in, not 7000 of them)."""
+    global _ROBOT_CHECKS
+    _ROBOT_CHECKS = {} if on else None
+
+
 def check_document(doc: Document) -> list[Diagnostic]:
     """Per-document checks that need no other file: embedded code, ROS names, duplicates in a robot."""
-    _check_python_blocks(doc)
-    out: list[Diagnostic] = []
     f = doc.file
-    for robot in doc.robots:
-        if not NODE_NAME_RE.match(robot.name):
-            out.append(diag("TDL203", f"robot name {robot.name!r} is not a valid ROS 2 namespace", f, robot.name_range))
-        too_long = _name_too_long("robot", robot.name, f, robot.name_range)
-        if too_long:
-            out.append(too_long)
-        for node in robot.ros_nodes:
-            too_long = (_name_too_long("rosNode", node.name, f, node.name_range) if node.is_custom else
-                        _name_too_long("node", node.node_name, f, node.node_name_range)
-                        if node.parameters is not None and node.node_name else None)
-            if too_long:
-                out.append(too_long)
-        if robot.setup:
-            out.extend(check_python(robot.setup, f))
-        _duplicates(robot.simple_actions, f"in robot {robot.name!r}", "simple action", f, out)
-        out.extend(_second_setup(doc, robot))
-        _duplicates(robot.ros_nodes, f"in robot {robot.name!r}", "ROS node", f, out)
-        for action in robot.simple_actions:
-            names: dict[str, object] = {}
-            for p in action.parameters:
-                if p.name in names:
-                    out.append(diag("TDL101", f"parameter {p.name!r} appears twice", f, p.range,
-                                    related=(Related(f, names[p.name].range, "first definition"),)))
-                names.setdefault(p.name, p)
-            if action.code:
-                out.extend(check_python(action.code, f))
-        for node in robot.ros_nodes:
-            if node.is_custom:
-                if not NODE_NAME_RE.match(node.name):
-                    out.append(diag("TDL203", f"{node.name!r} is not a valid ROS 2 node name", f, node.name_range))
-                if node.code:
-                    out.extend(check_python(node.code, f))
-            else:
-                if not PACKAGE_RE.match(node.name):
-                    out.append(diag("TDL203", f"{node.name!r} is not a valid ROS 2 package name "
-                                              "(lower case letters, digits and '_', starting with a letter)",
-                                    f, node.name_range))
-                if node.node_name is not None and not NODE_NAME_RE.match(node.node_name):
-                    out.append(diag("TDL203", f"{node.node_name!r} is not a valid ROS 2 node name "
-                                              "(letters, digits and '_', not starting with a digit)",
-                                    f, node.node_name_range))
-                if node.parameters:
-                    out.extend(check_yaml(node.parameters, f))
-        for topic in robot.published_data:
-            problem = topic_name_problem(topic.topic)
-            if problem:
-                out.append(diag("TDL203", f"topic {topic.topic!r} is not a valid ROS 2 topic name: {problem}",
-                                f, topic.topic_range))
+    memo = _ROBOT_CHECKS
+    if memo is None:
+        _check_python_blocks(doc.robots)
+        out: list[Diagnostic] = []
+        for robot in doc.robots:
+            out.extend(_check_robot(doc, robot, f))
+    else:
+        old = memo.get(f, {})
+        new: dict[int, tuple] = {}
+        _check_python_blocks([r for r in doc.robots if (hit := old.get(id(r))) is None or hit[0] is not r])
+        out = []
+        for robot in doc.robots:
+            hit = old.get(id(robot))
+            if hit is None or hit[0] is not robot:
+                hit = (robot, _check_robot(doc, robot, f))
+            new[id(robot)] = hit
+            out.extend(hit[1])
+        if len(memo) > 256 and f not in memo:
+            memo.clear()
+        memo[f] = new
     for ct in doc.composite_tasks:
         _duplicates(ct.tasks, f"in composite task {ct.name!r}", "task", f, out)
+    return out
+
+
+def _check_robot(doc: Document, robot, f: str) -> list[Diagnostic]:
+    """check_document's checks of one robot (its loop body, unchanged)."""
+    out: list[Diagnostic] = []
+    if not NODE_NAME_RE.match(robot.name):
+        out.append(diag("TDL203", f"robot name {robot.name!r} is not a valid ROS 2 namespace", f, robot.name_range))
+    too_long = _name_too_long("robot", robot.name, f, robot.name_range)
+    if too_long:
+        out.append(too_long)
+    for node in robot.ros_nodes:
+        too_long = (_name_too_long("rosNode", node.name, f, node.name_range) if node.is_custom else
+                    _name_too_long("node", node.node_name, f, node.node_name_range)
+                    if node.parameters is not None and node.node_name else None)
+        if too_long:
+            out.append(too_long)
+    if robot.setup:
+        out.extend(check_python(robot.setup, f))
+    _duplicates(robot.simple_actions, f"in robot {robot.name!r}", "simple action", f, out)
+    out.extend(_second_setup(doc, robot))
+    _duplicates(robot.ros_nodes, f"in robot {robot.name!r}", "ROS node", f, out)
+    for action in robot.simple_actions:
+        names: dict[str, object] = {}
+        for p in action.parameters:
+            if p.name in names:
+                out.append(diag("TDL101", f"parameter {p.name!r} appears twice", f, p.range,
+                                related=(Related(f, names[p.name].range, "first definition"),)))
+            names.setdefault(p.name, p)
+        if action.code:
+            out.extend(check_python(action.code, f))
+    for node in robot.ros_nodes:
+        if node.is_custom:
+            if not NODE_NAME_RE.match(node.name):
+                out.append(diag("TDL203", f"{node.name!r} is not a valid ROS 2 node name", f, node.name_range))
+            if node.code:
+                out.extend(check_python(node.code, f))
+        else:
+            if not PACKAGE_RE.match(node.name):
+                out.append(diag("TDL203", f"{node.name!r} is not a valid ROS 2 package name "
+                                          "(lower case letters, digits and '_', starting with a letter)",
+                                f, node.name_range))
+            if node.node_name is not None and not NODE_NAME_RE.match(node.node_name):
+                out.append(diag("TDL203", f"{node.node_name!r} is not a valid ROS 2 node name "
+                                          "(letters, digits and '_', not starting with a digit)",
+                                f, node.node_name_range))
+            if node.parameters:
+                out.extend(check_yaml(node.parameters, f))
+    for topic in robot.published_data:
+        problem = topic_name_problem(topic.topic)
+        if problem:
+            out.append(diag("TDL203", f"topic {topic.topic!r} is not a valid ROS 2 topic name: {problem}",
+                            f, topic.topic_range))
     return out
 
 

@@ -16,7 +16,7 @@ class Severity(str, Enum):
     HINT = "hint"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Related:
     """Another place that explains a diagnostic (the first definition of a duplicate, a cycle member)."""
 
@@ -25,7 +25,7 @@ class Related:
     message: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Diagnostic:
     code: str
     severity: Severity

@@ -72,7 +72,7 @@ def read_text(path: Path) -> tuple[str | None, LoadError | None]:
 
 
 def load_workspace(paths: list[str]) -> tuple[Workspace, list[LoadError]]:
-    ws = Workspace()
+    ws = Workspace(incremental=False)  # read once: no per-block cache for a next version
     files, errors = find_tdl_files([os.fspath(p) for p in paths])
     for f in files:
         text, err = read_text(f)

@@ -11,7 +11,7 @@ from .diagnostics import Diagnostic
 from .text import Range
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class CodeBlock:
     """A Python (setup, simple action, custom node) or YAML (Parameters) block, kept verbatim.
 
@@ -33,13 +33,13 @@ class CodeBlock:
         return self.first_line + line, column + (self.stripped[line] if self.stripped else 0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Parameter:
     name: str
     range: Range
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class PublishedTopic:
     name: str
     topic: str
@@ -48,7 +48,7 @@ class PublishedTopic:
     topic_range: Range
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class SimpleAction:
     name: str
     parameters: tuple[Parameter, ...]
@@ -67,7 +67,7 @@ class SimpleAction:
         return f"{self.name}({', '.join(p.name for p in self.parameters)})"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class RosNode:
     """`rosNode name():` with Python code (custom), or `rosNode pkg("executable", "node"[, "args"]):`
     with an optional `Parameters:` YAML block (provided by a ROS package)."""
@@ -92,7 +92,7 @@ class RosNode:
         return None if self.is_custom else self.name
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Robot:
     name: str
     file: str
@@ -123,7 +123,7 @@ class Robot:
         return None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class ActionRef:
     """A reference to a simple action inside a task: `name(id="x", sync(1), after("y"), args=("a")):`.
 
@@ -155,7 +155,7 @@ class ActionRef:
         return bool(self.positional)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Task:
     name: str
     range: Range
@@ -163,7 +163,7 @@ class Task:
     actions: tuple[ActionRef, ...] = ()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class CompositeTask:
     name: str
     file: str
@@ -179,7 +179,7 @@ class CompositeTask:
                 yield t, a
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Document:
     """One parsed `.tdl` file: what it defines, and the diagnostics that need only this file."""
 

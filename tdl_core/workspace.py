@@ -15,7 +15,7 @@ from . import checks
 from .diagnostics import Diagnostic, sort_key
 from .model import ActionRef, CompositeTask, Document, Robot, SimpleAction, Task
 from .incremental import IncrementalParser
-from .parser import normalize_line_breaks
+from .parser import normalize_line_breaks, parse_document
 
 
 def _same(a: tuple, b: tuple) -> bool:
@@ -282,11 +282,13 @@ def _replaced(old: tuple, new: tuple) -> list[int] | None:
 
 
 class Workspace:
-    def __init__(self) -> None:
+    def __init__(self, incremental: bool = True) -> None:
+        """`incremental`: keep each document's blocks for the next version of its text (editors); a
+        one-shot reader (tdl check, tdl build) parses each text once and keeps only the model."""
         self._docs: dict[str, Document] = {}
         self._doc_diags: dict[str, list[Diagnostic]] = {}
         self._version = 0
-        self._parser = IncrementalParser()
+        self._parser = IncrementalParser() if incremental else None
         self._parts: dict[int, tuple[Document, _DocIndex]] = {}
         self._last_index: _Index | None = None
         # Per composite task (by identity): its structure diagnostics, and its reference diagnostics
@@ -305,7 +307,7 @@ class Workspace:
         old = self._docs.get(file)
         if old is not None and old.text == text:
             return old
-        doc = self._parser.parse(file, text)
+        doc = self._parser.parse(file, text) if self._parser is not None else parse_document(file, text)
         self._docs[file] = doc
         self._doc_diags[file] = checks.explain_indentation(doc, list(doc.diagnostics) + checks.check_document(doc))
         self._changed()
@@ -314,7 +316,8 @@ class Workspace:
     def remove_document(self, file: str) -> None:
         if self._docs.pop(file, None) is not None:
             self._doc_diags.pop(file, None)
-            self._parser.forget(file)
+            if self._parser is not None:
+                self._parser.forget(file)
             self._changed()
 
     def document(self, file: str) -> Document | None:

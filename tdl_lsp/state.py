@@ -94,6 +94,9 @@ def internal_error_diagnostic(uri: str, error: str) -> Diagnostic:
 
 class ServerState:
     def __init__(self) -> None:
+        from tdl_core import checks
+
+        checks.remember_robot_checks()  # a keystroke re-checks the robots it touched, not every robot
         self._ws = Workspace()
         self._pending: dict[str, str] = {}  # editor texts not parsed yet (see `ws`)
         self._action_items: tuple | None = None  # completion items cache (see features._action_items)

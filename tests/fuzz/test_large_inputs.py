@@ -208,3 +208,26 @@ def test_a_publish_converts_only_the_diagnostics_that_changed():
     fresh = ServerState()
     fresh.set_text(uri, text)
     assert again == fresh.changed_diagnostics(force=[uri])[uri]
+
+
+def test_a_keystroke_rechecks_only_the_robot_typed_in(monkeypatch):
+    """With checks.remember_robot_checks (the language server), a robot object the incremental
+    parser hands out again is not checked again; the diagnostics equal a fresh workspace's."""
+    from tdl_core import checks
+
+    monkeypatch.setattr(checks, "_ROBOT_CHECKS", {})
+    text = "".join(f"robot r{i}:\n    setup:\n        import os\n    simpleAction go(a, a):\n        x = (\n"
+                   f"    simpleAction go():\n        pass\n" for i in range(30))
+    ws = Workspace()
+    ws.set_document("a.tdl", text)
+    checked = []
+    real = checks._check_robot
+    monkeypatch.setattr(checks, "_check_robot", lambda doc, robot, f: checked.append(robot.name) or real(doc, robot, f))
+    edited = text.replace("robot r7:\n    setup:\n        import os", "robot r7:\n    setup:\n        import sys")
+    ws.set_document("a.tdl", edited)
+    assert checked == ["r7"]
+    monkeypatch.setattr(checks, "_ROBOT_CHECKS", None)
+    fresh = Workspace()
+    fresh.set_document("a.tdl", edited)
+    assert ws.all_diagnostics() == fresh.all_diagnostics()
+    assert len([d for d in fresh.all_diagnostics() if d.code == "TDL101"]) == 60  # parameter, action twice
