@@ -39,12 +39,12 @@ def run(args) -> int:
         print(f"tdl serve: --port {args.port}: not a port", file=sys.stderr)
         return 2
     from tdl_web.journal import JournalError
-    from tdl_web.server import Server
+    from tdl_web.server import BundleError, Server
 
     try:
         server = Server(build, host=args.host, port=args.port, tiles=args.tiles, origins=args.origin,
                         ros=not args.no_ros)
-    except JournalError as e:
+    except (JournalError, BundleError) as e:
         print(f"tdl serve: {e}", file=sys.stderr)
         return 2
 

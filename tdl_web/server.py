@@ -61,6 +61,36 @@ def load_token(path: Path) -> str:
     return tok
 
 
+class BundleError(Exception):
+    """The build's mission bundle cannot be served; the text says why."""
+
+
+def load_bundle(path: Path) -> dict:
+    """mission/tasks.json, checked for what the server reads (duplicate keys refused)."""
+    def pairs(items):
+        out = {}
+        for k, v in items:
+            if k in out:
+                raise BundleError(f"{path}: duplicate key {k!r}")
+            out[k] = v
+        return out
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=pairs)
+    except (OSError, UnicodeDecodeError) as e:
+        raise BundleError(f"{path}: cannot read: {e}") from None
+    except (ValueError, RecursionError) as e:
+        raise BundleError(f"{path}: not JSON: {str(e)[:120]}") from None
+    comps = data.get("composite_tasks") if isinstance(data, dict) else None
+    ok = isinstance(comps, list) and all(
+        isinstance(c, dict) and isinstance(c.get("name"), str) and isinstance(c.get("tasks"), list)
+        and all(isinstance(t, dict) and isinstance(t.get("name"), str) and isinstance(t.get("actions"), list)
+                and all(isinstance(a, dict) and isinstance(a.get("name"), str) for a in t["actions"])
+                for t in c["tasks"]) for c in comps)
+    if not ok:
+        raise BundleError(f"{path}: not a mission bundle (composite_tasks with tasks and actions): run tdl build again")
+    return data
+
+
 class Client:
     def __init__(self, ws) -> None:
         self.ws = ws
@@ -79,8 +109,8 @@ class Server:
         self.host, self.port, self.tiles = host, port, tiles
         self.extra_origins = list(origins or ())
         self.static = Path(static)
-        self.tasks_json = json.loads((self.build / "mission" / "tasks.json").read_text())
-        self.definitions = {c["name"]: c for c in self.tasks_json.get("composite_tasks", ())}
+        self.tasks_json = load_bundle(self.build / "mission" / "tasks.json")
+        self.definitions = {c["name"]: c for c in self.tasks_json["composite_tasks"]}
         self.palette = palette(self.tasks_json)
         self.field = self._field()
         kinds = {}

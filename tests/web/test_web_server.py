@@ -177,3 +177,17 @@ def test_a_second_server_on_a_taken_port_says_so(build, server):
 def test_serve_without_a_build_exits_2(tmp_path):
     r = subprocess.run([*TDL, "serve", str(tmp_path)], capture_output=True, text=True, timeout=60, cwd=str(REPO))
     assert r.returncode == 2 and "tdl build" in r.stderr
+
+
+@pytest.mark.parametrize("text, says", [
+    ("{", "not JSON"),
+    ('{"composite_tasks": [], "composite_tasks": []}', "duplicate key"),
+    ('{"composite_tasks": [{"name": "A", "tasks": [{"name": "t", "actions": [1]}]}]}', "not a mission bundle"),
+    ('[]', "not a mission bundle"),
+])
+def test_serve_of_a_broken_mission_bundle_exits_2_saying_why(tmp_path, text, says):
+    (tmp_path / "mission").mkdir()
+    (tmp_path / "mission" / "tasks.json").write_text(text)
+    r = subprocess.run([*TDL, "serve", str(tmp_path), "--no-ros"], capture_output=True, text=True, timeout=60,
+                       cwd=str(REPO))
+    assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr
