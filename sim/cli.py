@@ -215,7 +215,7 @@ def run(args) -> int:
             until = float("inf") if args.timeout is None else args.timeout
             while client.sim_time() <= until:
                 client.spin(0.1)
-                if any(c.poll() is not None for _, c in procs.children):
+                if any(c.poll() is not None for label, c in procs.children if label != "web"):
                     say(out_lock, timeline, client.sim_time(), "a simulation process ended unexpectedly")
                     return 1
             return 0
@@ -239,7 +239,7 @@ def run(args) -> int:
                 say(out_lock, timeline, now, f"timed out after {args.timeout:g} s of sim time")
                 _reasons(out_lock, timeline, now, m)
                 return 1
-            if any(c.poll() is not None for _, c in procs.children):
+            if any(c.poll() is not None for label, c in procs.children if label != "web"):
                 say(out_lock, timeline, now, "a simulation process ended unexpectedly")
                 return 1
         printer.positions()
@@ -263,19 +263,12 @@ def run(args) -> int:
 
 
 def _start_web(procs, tdl: list[str], build: Path, port: int, env: dict, echo) -> None:
-    """The mission web interface (tdl serve) on the simulated field's image; it prints its URL."""
-    import socket
-
+    """The mission web interface (tdl serve) on the simulated field's image; it prints its URL (on
+    `port`, or any free port when that is taken). Its end does not end the simulation."""
     from .plot import field_image
 
     field_image(build / "sim")
-    with socket.socket() as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:  # taken (another tdl sim?): any free port
-            s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    procs.start("web", [*tdl, "serve", str(build), "--port", str(port)], env, echo)
+    procs.start("web", [*tdl, "serve", str(build), "--port", str(port), "--any-port-if-taken"], env, echo)
 
 
 def _plot(record: Path, submit: dict | None) -> None:

@@ -20,6 +20,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("build", metavar="BUILD", nargs="?", default="build", help="the tdl build folder (default: build)")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=int, default=8765, help="port (default 8765; 0: any free port)")
+    p.add_argument("--any-port-if-taken", action="store_true",
+                   help="when PORT is taken, listen on any free port instead of failing (the URL says which)")
     p.add_argument("--tiles", metavar="URL", help="a tile URL for a real site's base layer, e.g. "
                    "https://tile.example.org/{z}/{x}/{y}.png (default: the simulated field's image, offline)")
     p.add_argument("--origin", action="append", default=[], metavar="ORIGIN",
@@ -43,7 +45,7 @@ def run(args) -> int:
 
     try:
         server = Server(build, host=args.host, port=args.port, tiles=args.tiles, origins=args.origin,
-                        ros=not args.no_ros)
+                        ros=not args.no_ros, any_port=args.any_port_if_taken)
     except (JournalError, BundleError) as e:
         print(f"tdl serve: {e}", file=sys.stderr)
         return 2

@@ -104,8 +104,9 @@ class Client:
 class Server:
     def __init__(self, build: Path, host: str = "127.0.0.1", port: int = 8765, tiles: str | None = None,
                  origins: list[str] | None = None, journal: Path | None = None, static: Path = STATIC,
-                 ros: bool = True) -> None:
+                 ros: bool = True, any_port: bool = False) -> None:
         self.build = Path(build)
+        self.any_port = any_port
         self.host, self.port, self.tiles = host, port, tiles
         self.extra_origins = list(origins or ())
         self.static = Path(static)
@@ -419,7 +420,7 @@ class Server:
     # ------------------------------------------------------------------ HTTP
     def origins(self) -> list:
         hosts = {self.host, "127.0.0.1", "localhost"} if self.host in ("127.0.0.1", "localhost", "::1") else {self.host}
-        return [f"http://{h}:{self.port}" for h in sorted(hosts)] + self.extra_origins + [None]
+        return [f"http://{h}:{self.port}" for h in sorted(hosts)] + self.extra_origins
 
     def headers(self, ctype: str) -> Headers:
         tiles = ""
@@ -438,7 +439,14 @@ class Server:
     def process_request(self, connection, request):
         path = request.path.split("?", 1)[0]
         if path == "/ws":
-            return None  # the websocket handshake goes on (origins are checked by websockets)
+            origin = request.headers.get("Origin")
+            if origin is not None and origin not in self.origins():
+                key = ("origin", origin[:100])
+                if key not in self.warned and len(self.warned) < 1000:
+                    self.warned.add(key)
+                    log.warning("refused a websocket from origin %s", origin[:100])
+                return Response(403, "Forbidden", self.headers("text/plain"), b"origin not allowed\n")
+            return None  # the websocket handshake goes on
         files = {"/": self.static / "index.html", "/field.png": self.build / "sim" / "field.png"}
         if path in files:
             f = files[path]
@@ -470,18 +478,19 @@ class Server:
             self.ros = RosBridge(lambda topic, text: loop.call_soon_threadsafe(self.on_ros, topic, text), ball)
         if not (self.static / "index.html").exists():
             log.warning("the web app is not built (%s missing): run `make web`", self.static / "index.html")
-        if self.port == 0:  # a free port, known before the allowed origins are
-            import socket
-
-            with socket.socket() as s:
-                s.bind((self.host, 0))
-                self.port = s.getsockname()[1]
         house = asyncio.ensure_future(self._housekeeping())
         try:
-            async with serve(self.handler, self.host, self.port, process_request=self.process_request,
-                             origins=self.origins(), max_size=1 << 20, max_queue=64,
-                             compression=None,  # per-client deflate of every update costs more than it saves here
-                             ping_interval=20, ping_timeout=20, server_header="tdl-serve") as server:
+            opts = dict(process_request=self.process_request, max_size=1 << 20, max_queue=64,
+                        compression=None,  # per-client deflate of every update costs more than it saves here
+                        ping_interval=20, ping_timeout=20, server_header="tdl-serve")
+            try:
+                server = await serve(self.handler, self.host, self.port, **opts)
+            except OSError:
+                if not self.any_port or self.port == 0:
+                    raise
+                server = await serve(self.handler, self.host, 0, **opts)
+            async with server:
+                self.port = server.sockets[0].getsockname()[1]  # port 0: the one the system gave
                 if ready is not None:
                     ready(self)
                 await (stop if stop is not None else asyncio.Future())

@@ -172,6 +172,16 @@ def test_a_second_server_on_a_taken_port_says_so(build, server):
     r = subprocess.run([*TDL, "serve", str(build), "--port", port, "--no-ros"], capture_output=True, text=True,
                        timeout=60, cwd=str(REPO), env=dict(os.environ, PYTHONPATH=str(REPO)))
     assert r.returncode == 1 and "cannot listen" in r.stderr
+    other = Serve(build, None, "--no-ros", "--any-port-if-taken", port=int(port))  # as tdl sim starts it
+    try:
+        assert other.url != server.url and other.url.startswith("http://127.0.0.1:")
+        c = Client(other.ws_url, origin=other.url)  # its Origin check knows the port it got
+        assert c.request(type="ping")["ok"]
+        c.close()
+        with pytest.raises(InvalidStatus):
+            Client(other.ws_url, origin=server.url)
+    finally:
+        assert other.stop() == 0
 
 
 def test_serve_without_a_build_exits_2(tmp_path):
