@@ -230,6 +230,7 @@ _ACTION_HEADER_RE = re.compile(r"[ \t\f]*simpleAction[ \t]+([A-Za-z_]\w*)[ \t]*\
 # The error recovery's shortcuts (`_Builder._well_formed_action`, the robot header in `_recover_item`).
 _RECOVER_SA_HEAD = re.compile(r"[ \t\f]*(simpleAction[ \t]+([A-Za-z_][A-Za-z0-9_]*)[ \t]*\(([^)]*)\))")
 _ROBOT_HEAD = re.compile(r"[ \t\f]*robot[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]*:[ \t\f\r]*(?:#[^\n]*)?")
+_NO_COLON_ACTION = re.compile(r"[ \t\f]*simpleAction[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]*\([^():#\n\"']*\)[ \t\f\r]*(?:#[^\n]*)?")
 _ATTEMPTS_KEPT = 2048  # successful block parses a document remembers by text (`_Builder._attempt`)
 _HEADER_RE = re.compile(r"\s*(robot|compositeTask|task)\s+([A-Za-z_][\w\-]*)")
 
@@ -527,9 +528,14 @@ class _Builder:
                 self._misaligned(layout.Block(ln.number, ln.number))
         return [layout.Block(ln.number, ln.number) for ln in lines]
 
-    def _recover_item(self, block: layout.Block, robots: list, composites: list, base: int | None) -> None:
+    def _recover_item(self, block: layout.Block, robots: list, composites: list, base: int | None,
+                      shortcut: bool = True) -> None:
         before = len(self.diagnostics)
-        tree, failure = self._attempt(block, "start", base)
+        sure = shortcut and _RECOVERY_SHORTCUTS and self._fails_for_sure(block)
+        if sure:  # no parse of the whole block: it fails, and its members say why
+            tree, failure = None, None
+        else:
+            tree, failure = self._attempt(block, "start", base)
         if tree is not None:
             for item in tree.children:
                 self._item(item, robots, composites)
@@ -539,7 +545,7 @@ class _Builder:
         m = _HEADER_RE.match(head_text)
         kind = m.group(1) if m else None
         if kind == "robot":
-            if _RECOVERY_SHORTCUTS and failure.range.start.line > block.first and _ROBOT_HEAD.fullmatch(head_text):
+            if _RECOVERY_SHORTCUTS and (sure or failure.range.start.line > block.first) and _ROBOT_HEAD.fullmatch(head_text):
                 # The block's parse read its header line and went on: that line parses alone as well
                 # (robot_head_line), giving the name the regular expression gives (no second parse).
                 head = None
@@ -569,6 +575,24 @@ class _Builder:
                                             params, tuple(tasks)))
         if failure is not None and not self._reported_in(block, before):
             self.diagnostics.append(failure)  # the block fails as a whole: never stay silent about it
+        if sure and len(self.diagnostics) == before:  # (not expected: then exactly as without the shortcut)
+            robots.pop()
+            self._recover_item(block, robots, composites, base, shortcut=False)
+
+    def _fails_for_sure(self, block: layout.Block) -> bool:
+        """A robot block (its header `robot NAME:`) with a member whose first line is a simple action's
+        header without any ':' (`simpleAction go()`): wherever lark meets that line at a member's
+        start, it reads SIMPLEACTION NAME '(' ... ')' and then the end of the line where ':' must be,
+        so the block does not parse, and that member's own parse fails the same way (which
+        `_recover_member` reports, so the block's own failure would never be shown)."""
+        header = self.lines[block.first]
+        if not _ROBOT_HEAD.fullmatch(self.text, header.start, header.end):
+            return False
+        for child in layout.children(self.lines, block):
+            line = self.lines[child.first]
+            if _NO_COLON_ACTION.fullmatch(self.text, line.start, line.end):
+                return True
+        return False
 
     def _recovered_name(self, head: Tree | None, m: re.Match | None, header: layout.Line) -> tuple[str, Range]:
         if head is not None:

@@ -107,8 +107,9 @@ def _lark_work(text: str) -> tuple[int, int]:
 
 
 def test_error_recovery_parses_each_robot_once():
-    """A robot whose first action lacks its ':' is parsed once as a whole (which fails); its header, the
-    well-formed action and the repeated broken one need no parse of their own. Before: four parses."""
+    """A robot whose first action lacks its ':' needs at most one parse (of the whole block, which fails:
+    none when the missing ':' says so, _Builder._fails_for_sure); its header, the well-formed action
+    and the repeated broken one need no parse of their own. Before: four parses per robot."""
     parses, chars = _lark_work(hostile.error_in_every_robot(400))
     assert parses <= 400 + 2  # (+ the whole-file attempt)
     parser._RECOVERY_SHORTCUTS = False
@@ -158,6 +159,22 @@ def test_recovery_shortcuts_change_nothing_on_mutated_files():
     seeds = targets.seed_texts()
     for _ in range(60):
         text = targets.mutate(rng.choice(seeds), rng, rng.randrange(1, 40))
+        a, b = _both(text)
+        assert a == b and a.diagnostics == b.diagnostics, text
+
+
+def test_recovery_shortcuts_change_nothing_when_action_headers_lose_their_colon():
+    """The shape `_Builder._fails_for_sure` skips the whole-block parse for, among random damage."""
+    rng = random.Random(1314)
+    seeds = targets.seed_texts()
+    for _ in range(40):
+        lines = rng.choice(seeds).split("\n")
+        found = [k for k, line in enumerate(lines) if "simpleAction" in line and ":" in line]
+        for k in rng.sample(found, min(len(found), rng.randrange(1, 4))):
+            lines[k] = lines[k].replace(":", "", 1) if rng.random() < 0.7 else lines[k].rstrip(":") + "  # x:"
+        text = "\n".join(lines)
+        if rng.random() < 0.5:
+            text = targets.mutate(text, rng, rng.randrange(1, 10))
         a, b = _both(text)
         assert a == b and a.diagnostics == b.diagnostics, text
 
