@@ -508,7 +508,7 @@ _LINTED: dict[str, _Linted] = {}  # file -> its last lint
 # block each time): the blocks left are linted by the next calls (`lint_pending`; the server publishes
 # again until none is left), so that opening a 5 MB file does not wait for 70k pyflakes runs.
 LINT_BUDGETED_BLOCKS = 300
-LINT_BUDGET_S = 0.5
+LINT_BUDGET_S = 0.1  # (a keystroke's publish, when rounds are still going on, waits for one of these)
 
 
 def _python_blocks(robot: Robot):
