@@ -379,10 +379,13 @@ def explain_indentation(doc: Document, diagnostics: list[Diagnostic]) -> list[Di
     spaces (or the reverse), said in so many words: its TDL002 gets the explanation, and a line with
     another error (the parse or Python went wrong there) gets a TDL002 of its own. A tab counts as
     TAB_WIDTH columns, which is rarely what the author saw."""
+    text = doc.text
+    if not (("\n\t" in text or text.startswith("\t")) and ("\n " in text or text.startswith(" "))):
+        return diagnostics  # no line indented with tabs, or none with spaces: nothing to explain
     errors = {d.range.start.line for d in diagnostics if d.is_error and "tab" not in d.message}
     if not errors:
         return diagnostics
-    lines = doc.text.split("\n")
+    lines = text.split("\n")
     why: dict[int, str] = {}
     for n in sorted(errors):
         if not 0 < n < len(lines):

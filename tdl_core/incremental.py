@@ -47,6 +47,78 @@ def _top_level_starts(text: str) -> list[tuple[int, int]] | None:
 _FIRST_CONTENT = re.compile(r"^[ \t\f]*[^ \t\f\r\n#]", re.M)
 
 
+def _common_prefix(a: str, b: str) -> int:
+    """The length of the longest common prefix of a and b (a binary search of slice comparisons: a
+    few memcmp over the text, not a Python loop per character)."""
+    lo, hi = 0, min(len(a), len(b))
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if a[lo:mid] == b[lo:mid]:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+def _common_suffix(a: str, b: str, limit: int) -> int:
+    """The length of the longest common suffix of a and b, at most `limit`."""
+    lo, hi = 0, min(limit, len(a), len(b))
+    la, lb = len(a), len(b)
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if a[la - mid: la - lo] == b[lb - mid: lb - lo]:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+def _offset(start: tuple[int, int]) -> int:
+    return start[1]
+
+
+def _top_level_starts_after_edit(old: str, old_starts: list[tuple[int, int]], text: str) -> list[tuple[int, int]] | None:
+    """`_top_level_starts(text)` from the previous text's: a line is a block start or not by its own
+    content (the first one aside), so the starts before the edited lines are kept, those after them
+    shifted, and only the edited lines scanned again. Equal to the whole scan (a test compares)."""
+    p = _common_prefix(old, text)
+    s = _common_suffix(old, text, min(len(old), len(text)) - p)
+    a = text.rfind("\n", 0, p) + 1  # the start of the first edited line
+    k = bisect.bisect_left(old_starts, a, key=_offset)  # starts before a: kept
+    if k == 0:
+        return None  # the first block's line is edited (or one comes before it): scan it all
+    nl = old.find("\n", len(old) - s)  # the old text's first line wholly after the edit starts after it
+    if nl == -1:
+        e_old = len(old) + 1
+    else:
+        e_old = nl + 1
+    delta = len(text) - len(old)
+    e_new = e_old + delta
+    starts = old_starts[:k]
+    line, pos = starts[-1][0], starts[-1][1]
+    line += text.count("\n", pos, a)
+    pos = a
+    for m in _COLUMN_0.finditer(text, a, min(e_new, len(text))):
+        at = m.start()
+        line += text.count("\n", pos, at)
+        pos = at
+        end = text.find("\n", at)
+        stripped = text[at: end if end != -1 else len(text)].rstrip(" \t\f\r")
+        if layout._could_start_item(stripped):
+            starts.append((line, at))
+    rest = bisect.bisect_left(old_starts, e_old, key=_offset)
+    if rest < len(old_starts):
+        dl = text.count("\n", a, e_new) - old.count("\n", a, e_old)
+        if dl == 0 and delta == 0:
+            starts.extend(old_starts[rest:])
+        else:
+            starts.extend([(ln + dl, at + delta) for ln, at in old_starts[rest:]])
+    first_content = _FIRST_CONTENT.search(text)
+    if first_content is None or first_content.start() != starts[0][1]:
+        return None
+    return starts
+
+
 def _shift(obj, dl: int):
     """A copy of a model object (or tuple of them) with every line number moved by `dl`."""
     if isinstance(obj, Position):
@@ -80,6 +152,7 @@ class IncrementalParser:
 
     def __init__(self) -> None:
         self._files: dict[str, dict[str, _Entry]] = {}
+        self._starts: dict[str, tuple[str, list[tuple[int, int]]]] = {}  # file -> (text, its block starts)
         # Robot members, parsed alone under their robot's header:
         # (header, member text) -> (Robot part as parsed, line shift, Robot part shifted into place).
         self._members: dict[str, dict[tuple[str, str], tuple[Robot, int, Robot]]] = {}
@@ -88,7 +161,14 @@ class IncrementalParser:
         self.member_parses = 0
 
     def parse(self, file: str, text: str) -> Document:
-        starts = _top_level_starts(text)
+        last = self._starts.get(file)
+        starts = _top_level_starts_after_edit(last[0], last[1], text) if last is not None else None
+        if starts is None:
+            starts = _top_level_starts(text)
+        if starts is None:
+            self._starts.pop(file, None)
+        else:
+            self._starts[file] = (text, starts)
         if starts is None:
             return parse_document(file, text)
         spans = []  # (first line, block text) per block
@@ -193,6 +273,7 @@ class IncrementalParser:
 
     def forget(self, file: str) -> None:
         self._files.pop(file, None)
+        self._starts.pop(file, None)
         self._members.pop(file, None)
 
 

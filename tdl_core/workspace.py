@@ -38,6 +38,7 @@ class _DocIndex:
     def __init__(self, doc: Document, previous: "_DocIndex | None" = None) -> None:
         self.file = doc.file
         self._sigs: dict[str, tuple] = {}
+        self._changes: tuple | None = None  # (before, names, changed) of changes_since
         self.robots = doc.robots
         self.composites = doc.composite_tasks
         self.impls: dict[str, list[tuple[Robot, SimpleAction]]] = defaultdict(list)
@@ -98,6 +99,37 @@ class _DocIndex:
         if self._plain_refs is None:
             self._plain_refs = dict(self.refs)
         return self._plain_refs
+
+    def changes_since(self, before: "_DocIndex") -> tuple[set[str], set[str]]:
+        """(action names whose implementations may differ, those whose signature differs) from
+        `before`, an earlier version of the same file, to this one. The robots both versions share
+        (the same objects) at the start and at the end are skipped: only the robots between them
+        (a keystroke's one) are compared, which is exact (each name's list, and signature, is those
+        robots' part between identical parts)."""
+        cached = self._changes
+        if cached is not None and cached[0] is before:
+            return cached[1], cached[2]
+        old, new = before.robots, self.robots
+        n = min(len(old), len(new))
+        i = 0
+        while i < n and old[i] is new[i]:
+            i += 1
+        j = 0
+        while j < n - i and old[len(old) - 1 - j] is new[len(new) - 1 - j]:
+            j += 1
+
+        def contributions(robots) -> dict[str, list]:
+            out: dict[str, list] = {}
+            for r in robots:
+                for a in r.simple_actions:
+                    out.setdefault(a.name, []).append((r.name, tuple(p.name for p in a.parameters)))
+            return out
+
+        was, now = contributions(old[i:len(old) - j]), contributions(new[i:len(new) - j])
+        names = was.keys() | now.keys()
+        changed = {name for name in names if was.get(name) != now.get(name)}
+        self._changes = (before, names, changed)
+        return names, changed
 
     def signature(self, name: str) -> tuple:
         """This document's part of an action name's signature (see `_Index.signature`)."""
@@ -168,7 +200,9 @@ class _Index:
         self._robot_order: dict[int, int] | None = None
         self._previous = previous
         self._signatures: dict[str, tuple] = {}
-        names = tuple(sorted(self.impls))
+        # The same parts implement the same names (a keystroke that adds or removes none): the same keys.
+        names = previous.action_names if previous is not None and self.name_parts is previous.name_parts \
+            else tuple(sorted(self.impls))
         self.action_names = previous.action_names if previous is not None and previous.action_names == names else names
         # Action names whose implementations may differ from the previous version's: those of the
         # documents that are new or gone. Every other name keeps its signature object.
@@ -184,11 +218,12 @@ class _Index:
                     if before is None:
                         changed.update(p.impls)
                     else:  # the same file, edited: only names whose implementations differ
-                        changed.update(n for n in p.impls.keys() | before.impls.keys()
-                                       if p.signature(n) != before.signature(n))
+                        changed.update(p.changes_since(before)[1])
             for p in old_by_file.values():
                 changed.update(p.impls)
             self.changed_names = changed
+            for p in parts:
+                p._changes = None  # (it holds the previous version's part: versions must not chain)
 
     def _update_robots(self, previous: "_Index", robot_parts: tuple, replaced: list[int]) -> None:
         """The robot side from the previous version's when only the documents at `replaced` are new
@@ -201,22 +236,26 @@ class _Index:
         self.robots_by_name = dict(by_name)
         names: set[str] = set()
         changed: set[str] = set()  # names whose robots or parameters differ (typing in code changes none)
+        touched = {}
         for i in replaced:
-            before, after = previous.robot_parts[i], robot_parts[i]
-            for name in before.impls.keys() | after.impls.keys():
-                names.add(name)
-                if before.signature(name) != after.signature(name):
-                    changed.add(name)
+            mine, differ = robot_parts[i].changes_since(previous.robot_parts[i])
+            touched[i] = mine
+            names |= mine
+            changed |= differ
         name_parts = previous.name_parts
         for i in replaced:
-            before, after = previous.robot_parts[i].impls.keys(), robot_parts[i].impls.keys()
-            if before != after:  # an action added or removed: which parts implement those names
+            before, after = previous.robot_parts[i].impls, robot_parts[i].impls
+            # An action added or removed (only a name of the robots that differ can be): which parts
+            # implement those names.
+            gone = {name for name in touched[i] if name in before and name not in after}
+            came = {name for name in touched[i] if name in after and name not in before}
+            if gone or came:
                 name_parts = dict(name_parts) if name_parts is previous.name_parts else name_parts
-                for name in before - after:
+                for name in gone:
                     name_parts[name] = tuple(j for j in name_parts[name] if j != i)
                     if not name_parts[name]:
                         del name_parts[name]
-                for name in after - before:
+                for name in came:
                     name_parts[name] = tuple(sorted(name_parts.get(name, ()) + (i,)))
         self.name_parts = name_parts
         impls = dict(previous.impls)

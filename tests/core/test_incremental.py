@@ -84,3 +84,33 @@ def test_an_edit_inside_one_simple_action_reparses_only_that_action() -> None:
     assert p.member_parses == before + 1
     same(doc, parse_document("s.tdl", edited))
     assert "print(lng, lat)" in doc.robots[0].simple_actions[0].code.text
+
+
+def test_block_starts_after_an_edit_equal_a_whole_scan() -> None:
+    """The block starts of an edited text, from the previous text's (the edited lines scanned again,
+    the rest kept or shifted), are those a scan of the whole text finds."""
+    import random
+
+    from tdl_core.incremental import _top_level_starts, _top_level_starts_after_edit
+
+    rng = random.Random(13)
+    base = (SAMPLE.replace("\t", "    ") + "\n# c\n\n  robot x:\n\trobot y:\n" + SAMPLE
+            + "robot r:\n    simpleAction go()\n        pass\n")
+    alphabet = ["\n", " ", "\t", "#", "r", "robot z:\n", "compositeTask Q():\n", "\n\n", ":", "x", "\r\n", "\f"]
+    text, used = base, 0
+    for trial in range(2000):
+        old = text if trial % 40 else base
+        starts = _top_level_starts(old)
+        if starts is None:
+            text = base
+            continue
+        text = old
+        for _ in range(rng.randint(1, 2)):
+            i = rng.randint(0, len(text))
+            j = min(len(text), i + rng.choice([0, 0, 1, 2, 5, 30]))
+            text = text[:i] + "".join(rng.choice(alphabet) for _ in range(rng.choice([0, 1, 1, 2, 4]))) + text[j:]
+        got = _top_level_starts_after_edit(old, starts, text)
+        if got is not None:
+            used += 1
+            assert got == _top_level_starts(text), (old, text)
+    assert used > 1000  # the edited scan was the one compared, mostly
