@@ -144,6 +144,14 @@ class Bridge:
         stamps = [stamp for stamp, seen in self.robot_stamps.values() if wall - seen < DEAD_AFTER]
         return self.world.time - min(stamps) if stamps else 0.0
 
+    def controllers_behind(self, gap: float) -> bool:
+        """A robot that is driving (its last cmd_vel moves it, and is recent) has sent no new one for
+        more than `gap` sim seconds: its control loop has fallen behind the world's clock."""
+        from .world import CMD_TIMEOUT
+
+        t = self.world.time
+        return any(gap < t - b.command_time <= CMD_TIMEOUT and any(b.command) for b in self.world.bodies.values())
+
     def on_cmd(self, name: str, m) -> None:
         self.received += 1
         self.world.command(name, m.linear.x, m.linear.y, m.angular.z)
@@ -217,6 +225,9 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=0.0, help="stop after this many sim seconds (0: never)")
     ap.add_argument("--max-lag", type=float, default=3.0,
                     help="wait while a robot's heartbeats are more than this many sim seconds behind (0: never)")
+    ap.add_argument("--max-cmd-gap", type=float, default=0.15,
+                    help="wait (up to 50 ms of wall time per step) while a driving robot has sent no cmd_vel for "
+                         "this many sim seconds: its control loop keeps its real-time rate (0: never)")
     args = ap.parse_args(argv)
     config = json.loads(Path(args.world).read_text())
 
@@ -246,7 +257,7 @@ def main(argv=None) -> int:
     bridge = Bridge(world, node)
     print(f"[sim] world of {len(world.bodies)} robot(s): {', '.join(world.bodies)}; "
           f"speed {'max' if args.speed <= 0 else args.speed}", flush=True)
-    start, loop, waited, direct = time.monotonic(), 0, 0, True
+    start, loop, waited, direct, cmd_waits = time.monotonic(), 0, 0, True, 0
     try:
         while not stop["now"] and (args.duration <= 0 or world.time < args.duration):
             if not direct or loop % 25 == 0:  # services and the rest through the executor, now and then
@@ -260,6 +271,13 @@ def main(argv=None) -> int:
                 waited += 1
                 time.sleep(0.002)
                 continue
+            if args.max_cmd_gap > 0 and bridge.controllers_behind(args.max_cmd_gap):
+                until = time.monotonic() + 0.05  # a controller that stalls longer is slow, not waited for
+                while time.monotonic() < until and bridge.controllers_behind(args.max_cmd_gap):
+                    time.sleep(0.0005)
+                    if not (direct and bridge.drain()):
+                        executor.spin_once(timeout_sec=0)
+                    cmd_waits += 1
             world.step(CONTROL_DT)
             loop += 1
             bridge.publish(loop)
@@ -272,7 +290,8 @@ def main(argv=None) -> int:
     finally:
         wall = time.monotonic() - start
         print(f"[sim] {world.time:.1f} s of sim time in {wall:.1f} s: real-time factor "
-              f"{world.time / max(wall, 1e-9):.1f} (waited {waited * 0.002:.1f} s for robots to catch up)", flush=True)
+              f"{world.time / max(wall, 1e-9):.1f} (waited {waited * 0.002:.1f} s for robots to catch up, "
+              f"{cmd_waits * 0.0005:.1f} s for control loops)", flush=True)
         if args.record is not None:
             write_record(world, args.record)
         node.destroy_node()
