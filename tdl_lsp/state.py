@@ -103,7 +103,7 @@ class ServerState:
         self.open: set[str] = set()  # URIs the editor has open (their text wins over disk)
         self.roots: list[str] = []
         self._lines: dict[str, tuple[int, Lines]] = {}
-        self.published: dict[str, list] = {}
+        self.published: dict[str, tuple[list, list]] = {}  # uri -> (diagnostics, comparison key) last sent
         self.encoding = "utf-16"
         self.markdown_hover = True  # what the client renders (set from its capabilities)
         self.markdown_completion = True
@@ -312,11 +312,17 @@ class ServerState:
             error = self.internal_errors.get(uri) or self.internal_errors.get("*")
             if error:
                 diags = diags + [internal_error_diagnostic(uri, error)]
-            key = [(d.code, d.message, d.range, d.severity) for d in diags]
-            if self.published.get(uri) != key or uri in force:
-                self.published[uri] = key
+            last = self.published.get(uri)  # (the diagnostics, their comparison key) last published
+            if last is not None and len(last[0]) == len(diags):
+                # A keystroke keeps most diagnostic objects: their key entries are the last ones.
+                key = [k if a is d else (d.code, d.message, d.range, d.severity)
+                       for a, k, d in zip(last[0], last[1], diags)]
+            else:
+                key = [(d.code, d.message, d.range, d.severity) for d in diags]
+            if last is None or last[1] != key or uri in force:
                 lines = self.lines(uri)
                 out[uri] = [self.lsp_diagnostic(d, lines, True) for d in diags]
+            self.published[uri] = (diags, key)
         for uri in list(self.published):
             if uri not in all_diags:
                 del self.published[uri]
