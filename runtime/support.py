@@ -439,13 +439,8 @@ def make_executor():
     """The executor of a TDL process: rclpy's SingleThreadedExecutor (measured here: its
     EventsExecutor costs more CPU per /clock message, the MultiThreadedExecutor halves the
     simulation's speed)."""
-    import sys
-
     from rclpy.executors import SingleThreadedExecutor
 
-    # an action thread woken by the clock waits for the GIL the spinning executor holds: hand it over
-    # after 1 ms, not CPython's 5 ms (on sim time at RTF 8, 5 ms of wall is 40 ms of the robot's time)
-    sys.setswitchinterval(0.001)
     return SingleThreadedExecutor()
 
 
