@@ -33,7 +33,8 @@ def _fail(where: str, why: str, id=None):
     raise ApiError("invalid", f"{where}: {why}", id)
 
 
-def _no_dupes(pairs):
+def no_duplicate_keys(pairs):
+    """json.loads' object_pairs_hook: a key given twice is refused (not the last one winning)."""
     out = {}
     for k, v in pairs:
         if k in out:
@@ -114,7 +115,7 @@ def parse(text) -> dict:
     if len(text) > MAX_FRAME:
         raise ApiError("too_large", f"message of {len(text)} characters, more than {MAX_FRAME}")
     try:
-        m = json.loads(text, object_pairs_hook=_no_dupes, parse_constant=_constant)
+        m = json.loads(text, object_pairs_hook=no_duplicate_keys, parse_constant=_constant)
     except ApiError:
         raise
     except (ValueError, RecursionError) as e:

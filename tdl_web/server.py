@@ -30,7 +30,7 @@ from runtime import protocol as P
 
 from . import api
 from .journal import Journal, history, mission_detail
-from .live import Live
+from .live import Live, mission_view
 from .preview import palette, preview
 
 log = logging.getLogger("tdl.serve")
@@ -67,15 +67,10 @@ class BundleError(Exception):
 
 def load_bundle(path: Path) -> dict:
     """mission/tasks.json, checked for what the server reads (duplicate keys refused)."""
-    def pairs(items):
-        out = {}
-        for k, v in items:
-            if k in out:
-                raise BundleError(f"{path}: duplicate key {k!r}")
-            out[k] = v
-        return out
     try:
-        data = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=pairs)
+        data = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=api.no_duplicate_keys)
+    except api.ApiError as e:
+        raise BundleError(f"{path}: {e.reason}") from None
     except (OSError, UnicodeDecodeError) as e:
         raise BundleError(f"{path}: cannot read: {e}") from None
     except (ValueError, RecursionError) as e:
@@ -228,8 +223,6 @@ class Server:
             self.broadcast(api.message("world", ball=self.ball))
         if self.dirty_missions:
             mids, self.dirty_missions = sorted(self.dirty_missions), set()
-            from .live import mission_view
-
             views = [mission_view(self.live.mission(m)) for m in mids if self.live.mission(m) is not None]
             self.broadcast(api.message("missions", missions=views, **self.live.leader()))
 
@@ -292,8 +285,6 @@ class Server:
         now = time.monotonic()
         missions = self.live.missions_view()
         if not missions and self.recovered_missions:
-            from .live import mission_view
-
             missions = [mission_view(m) for m in self.recovered_missions.values()]
         return api.message("snapshot", robots=self.live.robots_view(now), missions=missions, ball=self.ball,
                            events=self.recent, **self.live.leader())

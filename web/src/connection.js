@@ -1,7 +1,6 @@
 // The websocket to /ws: reconnects by itself, correlates replies with requests by id.
 export class Connection {
-  constructor({ token, onMessage, onState }) {
-    this.token = token;
+  constructor({ onMessage, onState }) {
     this.onMessage = onMessage;
     this.onState = onState;
     this.nextId = 1;

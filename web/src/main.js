@@ -30,7 +30,6 @@ const state = {
 window.tdl = state; // for tests and the console
 
 const conn = new Connection({
-  token,
   onState(s, wait) {
     const c = $("conn");
     c.textContent = s === "connected" ? "connected" : s === "reconnecting" ? `reconnecting in ${(wait / 1000).toFixed(1)} s` : s;
