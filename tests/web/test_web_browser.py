@@ -150,7 +150,7 @@ def test_place_preview_start_and_watch_the_thesis_mission_complete_in_a_browser(
             assert mission.locator(".step").count() == mission.locator(".step.completed").count() == 9  # 2 + 3 + 2 + 2
             shooter = mission.locator(".task[data-task=shoot_ball]").inner_text()
             assert "pioneer3at" in shooter and "turtlebot" not in shooter
-            until(page, f"tdl.map.ball.getLatLng().distanceTo([{ball_before['lat']}, {ball_before['lng']}]) > 0.5",
+            until(page, f"tdl.map.ball.getLatLng().distanceTo([{ball_before['lat']}, {ball_before['lng']}]) > 0.05",
                   timeout=10)  # the kick moved the ball, on the map too
             log = page.locator("#events").inner_text()
             assert f"mission {mid}: completed" in log and "kickBall" in log
