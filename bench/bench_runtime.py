@@ -65,6 +65,9 @@ class Observer:
         from runtime.node import TOPICS, _qos
 
         self.rclpy = rclpy
+        from runtime.dds import use_tdl_discovery
+
+        use_tdl_discovery()  # as every tdl process does
         rclpy.init()
         self.node = rclpy.create_node(f"bench_{random.randrange(1 << 30)}")
         self.String = String

@@ -46,6 +46,9 @@ from std_msgs.msg import String
 from runtime import protocol as P
 from runtime.node import TOPICS, _qos
 robots, rate, seconds, tag = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
+from runtime.dds import use_tdl_discovery  # noqa: E402
+
+use_tdl_discovery()  # as every tdl process does
 rclpy.init()
 node = rclpy.create_node("bench_web_robots")
 latched, depth, _ = TOPICS[P.ROBOTS]

@@ -39,9 +39,10 @@ VENDOR_SKIP = {"cli.py", "random_instances.py"}
 @lru_cache(maxsize=1)
 def runtime_files() -> tuple[tuple[str, str], ...]:
     """(path relative to the runtime package, text) of the modules a robot runs: the runtime's own
-    modules and the allocation library (its command line and test helpers left out)."""
+    modules, its discovery profile and the allocation library (its command line and test helpers
+    left out)."""
     files = []
-    for path in sorted(RUNTIME.rglob("*.py")):
+    for path in sorted([*RUNTIME.rglob("*.py"), *RUNTIME.glob("*.xml")]):  # fastdds.xml: see runtime/dds.py
         rel = path.relative_to(RUNTIME).as_posix()
         if path.name in VENDOR_SKIP or "__pycache__" in rel:
             continue

@@ -29,8 +29,9 @@ BUNDLE_VERSION = 1
 RESERVED_EXECUTABLES = ("task_allocation", "run_action")
 TASK_ALLOCATION_NODE = "task_allocation"
 TASK_ALLOCATION_PARAMETERS = {
-    # the runtime's timings (docs/runtime.md), in seconds of the node's clock
-    "heartbeat_period": 0.25, "lost_timeout": 1.5, "election_delay": 0.75, "bid_window": 0.2,
+    # the runtime's timings (docs/runtime.md; runtime.agent.Timings, which a test keeps equal), in
+    # seconds of the node's clock
+    "heartbeat_period": 0.25, "lost_timeout": 1.5, "election_delay": 1.5, "bid_window": 0.2,
     "ack_timeout": 1.0, "action_timeout": 120.0, "max_attempts": 3, "allocation_method": "default",
 }
 BASE_DEPENDS = ("rclpy", "std_msgs", "nav_msgs")

@@ -50,7 +50,8 @@ class Timings:
 
     heartbeat: float = 0.25  # heartbeat period
     lost: float = 1.5  # a robot silent this long is lost
-    election: float = 0.75  # a new robot listens this long before it may elect itself
+    election: float = 1.5  # a new robot listens this long before it may elect itself: longer than DDS
+    #                        discovery takes (≤ 0.9 s with runtime/fastdds.xml, up to 3 s without)
     bid_window: float = 0.2  # the longest an auction waits for bids
     ack: float = 1.0  # an award not acknowledged in this time is re-auctioned
     action: float = 120.0  # default action timeout (a mission may override it)
@@ -342,8 +343,11 @@ class Agent:
 
     # ---------------------------------------------------------------- execution
     def _on_state(self, msg: dict, now: float, out: list) -> None:
-        if self.leader is not None and msg["leader"] != self.name and msg["term"] < self.leader.term:
-            self.leader.merge(msg, now)  # an older leader's ledger (a healed partition)
+        if self.leader is not None and msg["leader"] != self.name and \
+                (msg["term"], _neg(msg["leader"])) < (self.leader.term, _neg(self.name)):
+            # the ledger of a leader this one outranks: an older term (a healed partition) or the
+            # same term won by name (two robots that elected themselves before they heard each other)
+            self.leader.merge(msg, now)
             out += self._leader_effects(now)
             return
         if msg["term"] < self.term:
@@ -353,7 +357,7 @@ class Agent:
             return
         self.term = msg["term"]
         self.ledger = msg
-        if self.leader is not None and msg["leader"] != self.name and msg["term"] >= self.leader.term:
+        if self.leader is not None and msg["leader"] != self.name:  # it outranks this leader (see above)
             out.append(Log("warn", f"robot {msg['leader']} publishes term {msg['term']}: stepping down"))
             self._step_down(now, out)
         self._fence(out)

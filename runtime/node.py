@@ -13,7 +13,7 @@ import uuid
 
 from . import protocol as P
 from .agent import Agent, CancelAction, Log, Publish, StartAction, Timings
-from .support import (ActionRunner, Context, Loaded, _shutdown, _spin, install_excepthook, make_executor, quiet,
+from .support import (ActionRunner, Context, Loaded, _shutdown, _spin, init_ros, make_executor, quiet,
                       report)
 
 
@@ -84,14 +84,15 @@ class TaskAllocationNode:
             # dynamic typing: `lost_timeout: 2` (an integer) is as good as 2.0
             return node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True))
 
+        d = Timings()  # the defaults
         t = Timings(
-            heartbeat=float(p("heartbeat_period", 0.25).value),
-            lost=float(p("lost_timeout", 1.5).value),
-            election=float(p("election_delay", 0.75).value),
-            bid_window=float(p("bid_window", 0.2).value),
-            ack=float(p("ack_timeout", 1.0).value),
-            action=float(p("action_timeout", 120.0).value),
-            max_attempts=int(p("max_attempts", 3).value),
+            heartbeat=float(p("heartbeat_period", d.heartbeat).value),
+            lost=float(p("lost_timeout", d.lost).value),
+            election=float(p("election_delay", d.election).value),
+            bid_window=float(p("bid_window", d.bid_window).value),
+            ack=float(p("ack_timeout", d.ack).value),
+            action=float(p("action_timeout", d.action).value),
+            max_attempts=int(p("max_attempts", d.max_attempts).value),
         )
         method = str(p("allocation_method", "default").value)
         self.static_position = list(p("position", [0.0, 0.0]).value)[:2]  # [lat, lng]; 0, 0 = unset
@@ -280,8 +281,7 @@ def run_task_allocation(module, args=None) -> int:
 
     import rclpy
 
-    install_excepthook()
-    rclpy.init(args=args)
+    init_ros(rclpy, args)
     node = rclpy.create_node("task_allocation", namespace=module.ROBOT_NAME)
     executor = make_executor()
     executor.add_node(node)

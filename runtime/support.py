@@ -536,8 +536,7 @@ def run_action(module, args=None) -> int:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    install_excepthook()
-    rclpy.init(args=argv_all)
+    init_ros(rclpy, argv_all)
     node = rclpy.create_node("run_action", namespace=module.ROBOT_NAME)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
@@ -614,14 +613,23 @@ def load_node(module, node) -> Loaded:
     return loaded
 
 
+def init_ros(rclpy, args) -> None:
+    """What every robot process does first: tracebacks in .tdl terms, TDL's discovery profile
+    (runtime/dds.py: robots that join find the others within a second), then rclpy.init."""
+    from .dds import use_tdl_discovery
+
+    install_excepthook()
+    use_tdl_discovery()
+    rclpy.init(args=args)
+
+
 def run_node(module, node_name: str, args=None) -> int:
     """A custom rosNode in its own process: create its node, then run its code in a worker thread
     while the executor spins; when the code returns, the node keeps spinning its callbacks until
     shutdown. Exits 1 if the code raised (its traceback shows the .tdl lines)."""
     import rclpy
 
-    install_excepthook()
-    rclpy.init(args=args)
+    init_ros(rclpy, args)
     node = rclpy.create_node(node_name, namespace=module.ROBOT_NAME)
     executor = make_executor()
     executor.add_node(node)

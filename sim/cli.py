@@ -167,7 +167,7 @@ def run(args) -> int:
     beat = 0.25 * max(1.0, speed / 2.0) if speed > 0 else 1.0
     # heartbeats (and the time a silent robot is lost) scale with the speed: at 5x real time a
     # robot process starved of the CPU for a second must not be declared lost
-    params = [f"heartbeat_period:={beat:.3f}", f"lost_timeout:={10 * beat:.3f}", f"election_delay:={3 * beat:.3f}",
+    params = [f"heartbeat_period:={beat:.3f}", f"lost_timeout:={10 * beat:.3f}", f"election_delay:={6 * beat:.3f}",
               f"bid_window:={10 * beat:.3f}", f"ack_timeout:={10 * beat:.3f}",  # closes early when all bid
               f"tick_period:={0.2 * beat:.3f}"]  # 5 ticks a heartbeat, as by default
     procs = Processes()

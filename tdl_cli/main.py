@@ -66,6 +66,9 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "_missing", None):
         print(f"tdl: {args._missing}", file=sys.stderr)
         return 2
+    from runtime.dds import use_tdl_discovery
+
+    use_tdl_discovery()  # every ROS 2 participant tdl runs or starts discovers the others within a second
     try:
         return int(args._run(args) or 0)
     except KeyboardInterrupt:

@@ -50,7 +50,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     st = sub.add_parser("status", help="robots, missions, assignments and action states",
                         description="print the team's robots, missions, assignments and action states")
     st.add_argument("--format", choices=("text", "json"), default="text", help="output format (default: text)")
-    st.add_argument("--listen", type=float, default=1.5, metavar="S", help="how long to listen (default 1.5 s)")
+    st.add_argument("--listen", type=float, default=2.0, metavar="S",
+                    help="how long to listen (default 2 s: DDS discovery of a joining process takes up to ~1.3 s)")
     c = sub.add_parser("cancel", help="cancel a mission or one of its composite tasks",
                        description="cancel a mission or one composite task of it")
     c.add_argument("mission", metavar="MISSION_ID")

@@ -85,6 +85,15 @@ class Team:
         raise AssertionError(f"robots {robots} not ready: {json.dumps(status)[:2000]}\n" +
                              "\n".join(self.output(r)[-2000:] for r in robots if r in self.outputs))
 
+    def start(self, first: str, *others: str, timeout: float = 30.0) -> dict:
+        """Start `first`, wait until it leads, then the others; returns the status once all are
+        idle under that leader. (Robots started together elect whichever listened longest first, so
+        a test that needs to know the auctioneer starts it first.)"""
+        self.launch(first)
+        self.wait_ready(first, leader=first, timeout=timeout)
+        self.launch(*others)
+        return self.wait_ready(first, *others, leader=first, timeout=timeout)
+
     def stop(self) -> dict[str, int]:
         codes = {}
         for robot, p in self.launches.items():
@@ -130,7 +139,7 @@ class Team:
                               timeout=timeout)
 
     def status(self) -> dict:
-        r = self.tdl("mission", "status", "--format", "json", "--listen", "1.0")
+        r = self.tdl("mission", "status", "--format", "json")  # its default listen outlasts DDS discovery
         assert r.returncode == 0, r.stderr
         return json.loads(r.stdout)
 

@@ -30,7 +30,7 @@ def team(bus: Bus, n: int = 3, actions=MOVE, lat0: float = 60.0) -> list[str]:
     names = [f"r{i}" for i in range(n)]
     for i, name in enumerate(names):
         bus.add(name, actions, (lat0 + 0.001 * i, 5.0))
-    bus.run(bus.now + 1.5)
+    bus.run(bus.now + bus.timings.election + 0.75)
     return names
 
 
@@ -362,3 +362,24 @@ def test_an_award_the_dead_auctioneer_never_published_is_adopted_not_run_twice()
     assert bus.mission("m")["status"] == "completed"
     assert [robot for _, robot, _, _ in bus.started] == ["r2"]  # adopted from r2's heartbeat, run once
     assert t["attempts"][-1]["reason"] == "adopted from the robot's heartbeat"
+
+
+def test_two_leaders_of_one_term_end_with_the_smaller_name_leading_and_one_ledger():
+    """Two robots that elected themselves before they heard each other (slow DDS discovery): the
+    smaller name keeps leading, merges the other's ledger, and never steps down itself."""
+    bus = Bus(behaviour=lambda robot, name, args: (1.0, None))
+    bus.add("r1", MOVE, (60.001, 5.0))
+    bus.partitioned.add("r1")  # r1 hears nobody yet
+    bus.add("r0", MOVE, (60.0, 5.0))
+    bus.run(bus.now + 2.0)
+    assert sorted(bus.leaders()) == ["r0", "r1"] and {a.term for a in bus.agents.values()} == {1}
+    bus.submit(submit_text("m", {"Solo": SOLO}, [{"id": "c", "name": "Solo", "lat": 60.001, "lng": 5.0}]))
+    bus.run(bus.now + 0.3)  # only r0 hears the submit (r1 is still cut off)
+    bus.partitioned.clear()
+    bus.run(bus.now + 3.0)
+    assert bus.leaders() == ["r0"]
+    assert not [t for _, robot, _, t in bus.log if robot == "r0" and "stepping down" in t]
+    assert [t for _, robot, _, t in bus.log if robot == "r1" and "stepping down" in t]
+    bus.run(30, stop=finished("m"))
+    assert bus.mission("m")["status"] == "completed"
+    assert bus.ledger()["leader"] == "r0" and bus.ledger()["term"] == 1

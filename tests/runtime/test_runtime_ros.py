@@ -64,8 +64,7 @@ def at(robot: str, **extra) -> dict:
 
 
 def test_a_mission_runs_on_the_nearest_capable_robots_with_after_and_sync(team):
-    team.launch("alpha", "bravo", "charlie")
-    team.wait_ready("alpha", "bravo", "charlie", leader="alpha")
+    team.start("alpha", "bravo", "charlie")  # alpha leads
     mission = {"composite_tasks": [
         {"id": "relay", "name": "Relay", **at("charlie")},  # charlie and bravo are nearest
         {"id": "weld", "name": "Weld", **at("alpha")},  # nobody welds: reported, the rest goes on
@@ -98,8 +97,7 @@ def test_sync_members_start_together(team):
 
 
 def test_a_robot_killed_mid_action_is_replaced_and_the_mission_completes(team):
-    team.launch("alpha", "bravo", "charlie")
-    team.wait_ready("alpha", "bravo", "charlie", leader="alpha")
+    team.start("alpha", "bravo", "charlie")  # alpha leads
     proc = team.start_submit({"composite_tasks": [{"id": "c", "name": "Medium", **at("charlie")}]}, "m1", timeout=40)
     _, robot, _ = team.wait_note("start work")
     assert robot == "charlie"
@@ -112,8 +110,7 @@ def test_a_robot_killed_mid_action_is_replaced_and_the_mission_completes(team):
 
 
 def test_the_auctioneer_killed_fails_over_and_nothing_runs_twice(team):
-    team.launch("alpha", "bravo", "charlie")
-    team.wait_ready("alpha", "bravo", "charlie", leader="alpha")
+    team.start("alpha", "bravo", "charlie")  # alpha leads
     proc = team.start_submit({"composite_tasks": [{"id": "c", "name": "Medium", **at("charlie")}]}, "m1", timeout=40)
     team.wait_note("start work")
     team.kill("alpha")

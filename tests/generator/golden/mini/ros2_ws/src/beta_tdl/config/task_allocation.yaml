@@ -4,7 +4,7 @@
   ros__parameters:
     heartbeat_period: 0.25
     lost_timeout: 1.5
-    election_delay: 0.75
+    election_delay: 1.5
     bid_window: 0.2
     ack_timeout: 1.0
     action_timeout: 120.0
