@@ -13,7 +13,7 @@ import uuid
 
 from . import protocol as P
 from .agent import Agent, CancelAction, Log, Publish, StartAction, Timings
-from .support import (ActionRunner, Context, Loaded, _shutdown, _spin, init_ros, make_executor, quiet,
+from .support import (ActionRunner, Context, Loaded, _shutdown, _spin, init_ros, lighten, make_executor, quiet,
                       report)
 
 
@@ -283,6 +283,7 @@ def run_task_allocation(module, args=None) -> int:
 
     init_ros(rclpy, args)
     node = rclpy.create_node("task_allocation", namespace=module.ROBOT_NAME)
+    lighten(node)
     executor = make_executor()
     executor.add_node(node)
     stopping = threading.Event()

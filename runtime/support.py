@@ -55,6 +55,23 @@ def quiet(kind: str):
     return (PublisherEventCallbacks if kind == "pub" else SubscriptionEventCallbacks)(use_default_callbacks=False)
 
 
+def lighten(node) -> int:
+    """Drop the QoS-event handlers rclpy gives its own entities of `node`, the /parameter_events
+    publisher and the /clock subscription of sim time: their QoS is rclpy's, so the only events
+    they could report (incompatible QoS) cannot happen, and each handler is one more entity of
+    every executor wait (measured here: 24 such handlers made a wait 1.7 times as costly). Those
+    of the robot's own publishers and subscriptions are kept. Returns how many were dropped."""
+    dropped = 0
+    for entity in (*node.publishers, *node.subscriptions):
+        if entity.topic_name in ("/parameter_events", "/clock") and entity.event_handlers:
+            for handler in entity.event_handlers:
+                node.remove_waitable(handler)
+                handler.destroy()
+                dropped += 1
+            entity.event_handlers = []  # destroy_publisher/destroy_subscription must not remove them again
+    return dropped
+
+
 class Context:
     """What setup:, simple actions and custom nodes see as `tdl`."""
 
@@ -439,8 +456,13 @@ def make_executor():
     """The executor of a TDL process: rclpy's SingleThreadedExecutor (measured here: its
     EventsExecutor costs more CPU per /clock message, the MultiThreadedExecutor halves the
     simulation's speed)."""
+    import sys
+
     from rclpy.executors import SingleThreadedExecutor
 
+    # an action thread woken by the clock waits for the GIL the spinning executor holds: hand it over
+    # after 1 ms, not CPython's 5 ms (on sim time at RTF 8, 5 ms of wall is 40 ms of the robot's time)
+    sys.setswitchinterval(0.001)
     return SingleThreadedExecutor()
 
 
@@ -631,6 +653,7 @@ def run_node(module, node_name: str, args=None) -> int:
 
     init_ros(rclpy, args)
     node = rclpy.create_node(node_name, namespace=module.ROBOT_NAME)
+    lighten(node)
     executor = make_executor()
     executor.add_node(node)
     loaded = None

@@ -350,6 +350,7 @@ class SimClient:
                                       parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self.ledger = None
         self.robots: dict[str, dict] = {}
+        self.delivered = 0  # messages taken (see _drain)
         latched, depth, _ = TOPICS[P.MISSIONS]
         self.pub = self.node.create_publisher(String, P.MISSIONS, _qos(latched, depth))
         for topic in (P.STATE, P.ROBOTS):
@@ -361,9 +362,11 @@ class SimClient:
         self.node.create_subscription(Odometry, "/sim/ball", self._on_ball, 10)
 
     def _on_ball(self, m) -> None:
+        self.delivered += 1
         self.ball = (m.pose.pose.position.x, m.pose.pose.position.y)
 
     def _on(self, topic: str, text: str) -> None:
+        self.delivered += 1
         try:
             msg = self.P.decode(text, topic)
         except self.P.ProtocolError:
@@ -383,10 +386,27 @@ class SimClient:
     def placed(self) -> set[str]:
         return {n for n, hb in self.robots.items() if hb["state"] == "idle" and hb.get("position")}
 
+    POLL = 0.01  # s of wall time between polls
+
     def spin(self, seconds: float) -> None:
+        """Take what arrived every POLL s of wall time, not at every message: /clock (depth 1) then
+        costs this observer one delivery a poll, however fast the simulation runs, instead of 50 a
+        sim second (each ~0.4 ms of rclpy). Timeline stamps are as fine as the poll."""
         end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.rclpy.spin_once(self.node, timeout_sec=0.01)
+        while True:
+            self._drain()
+            left = end - time.monotonic()
+            if left <= 0:
+                return
+            time.sleep(min(self.POLL, left))
+
+    def _drain(self) -> None:
+        clock = self.node.get_clock()
+        for _ in range(10_000):  # rclpy's executor yields every callback one wait made ready
+            before = (self.delivered, clock.now().nanoseconds)
+            self.rclpy.spin_once(self.node, timeout_sec=0)
+            if (self.delivered, clock.now().nanoseconds) == before:
+                return  # nothing was waiting
 
     def wait(self, cond, timeout: float) -> bool:
         end = time.monotonic() + timeout

@@ -27,6 +27,9 @@ import threading
 import time
 import traceback
 
+from runtime.dds import use_tdl_discovery
+from runtime.support import lighten, make_executor
+
 
 def _say(text: str) -> None:
     sys.stdout.write(f"[tdl container] {text}\n")
@@ -57,12 +60,12 @@ def load(entry: dict, make_node):
 class Container:
     def __init__(self, plan: list[dict]) -> None:
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
         self.rclpy = rclpy
+        use_tdl_discovery()
         rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
-        self.executor = SingleThreadedExecutor()
+        self.executor = make_executor()  # as in a robot's own process
         self.plan = plan
         self.loaded: list[tuple[dict, object]] = []
         self.failures = 0
@@ -77,6 +80,7 @@ class Container:
         node = self.rclpy.create_node(name, namespace=namespace, cli_args=cli_args, use_global_arguments=False,
                                       start_parameter_services=False)
         self._share_clock(node)
+        lighten(node)
         return node
 
     def _share_clock(self, node) -> None:
@@ -93,6 +97,7 @@ class Container:
             self.clock_node = self.rclpy.create_node(
                 f"tdl_container_{os.getpid()}", start_parameter_services=False,
                 parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+            lighten(self.clock_node)
             self.executor.add_node(self.clock_node)
         source.detach_node()  # drops the node's own /clock subscription; its clock stays on ROS time
         self.clock_node._time_source.attach_clock(node.get_clock())
