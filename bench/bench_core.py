@@ -18,7 +18,8 @@ With --profile, cProfile of one cold parse + check (top functions by own time an
 With --baseline REV (a git revision, e.g. one before a change), the same cold parse + check and the
 reparse of a robot file and of tasks.tdl, for tdl_core as it was at REV and as it is, interleaved over
 --rounds rounds, each round also timing compile(): medians, and each version's ratio to compile() in
-the same round (the machine is shared: read the ratios, not the absolute times).
+the same round (the machine is shared: read the ratios, not the absolute times), by the wall clock and
+by the process's CPU time.
 """
 
 from __future__ import annotations
@@ -112,33 +113,41 @@ def compare(texts: dict[str, str], rev: str, rounds: int) -> dict:
 
         same = [(d.code, d.range.start.line, d.range.start.column) for d in cold(base)] == \
                [(d.code, d.range.start.line, d.range.start.column) for d in cold(tdl_core)]
-        times: dict[str, list[float]] = {}
-        for _ in range(rounds):
+        times: dict[str, list[float]] = {}  # wall clock; "cpu_..." the process's CPU time (less distorted by load)
+
+        def measure(key: str, fn) -> None:
             gc.collect()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            times.setdefault(key, []).append(time.perf_counter() - t0)
+            times.setdefault(f"cpu_{key}", []).append(time.process_time() - c0)
+
+        def compile_all():
             for src in sources:
                 compile(src, "<tdl>", "exec")
-            times.setdefault("compile", []).append(time.perf_counter() - t0)
+
+        for _ in range(rounds):
+            measure("compile", compile_all)
             for label, pkg in versions:
                 for what, fn in (("cold", lambda: cold(pkg)),
                                  ("robot", lambda: pkg.parse_document(robot_name, texts[robot_name])),
                                  ("tasks", lambda: pkg.parse_document("tasks.tdl", texts["tasks.tdl"]))):
-                    gc.collect()
-                    t0 = time.perf_counter()
-                    fn()
-                    times.setdefault(f"{label}_{what}", []).append(time.perf_counter() - t0)
-    out = {"rounds": rounds, "same_diagnostics": same, "compile_ms": statistics.median(times["compile"]) * 1000}
+                    measure(f"{label}_{what}", fn)
+    out = {"rounds": rounds, "same_diagnostics": same}
     lines = {"robot": texts[robot_name].count("\n"), "tasks": texts["tasks.tdl"].count("\n")}
-    for label, _ in versions:
-        out[f"{label}_cold_ms"] = statistics.median(times[f"{label}_cold"]) * 1000
-        out[f"{label}_cold_to_compile"] = statistics.median(
-            [a / c for a, c in zip(times[f"{label}_cold"], times["compile"])])
-        for what in ("robot", "tasks"):
-            out[f"{label}_{what}_ms"] = statistics.median(times[f"{label}_{what}"]) * 1000
-            out[f"{label}_{what}_lines_per_s"] = lines[what] / statistics.median(times[f"{label}_{what}"])
-    for what in ("cold", "robot", "tasks"):
-        out[f"{what}_current_to_baseline"] = statistics.median(
-            [c / b for c, b in zip(times[f"current_{what}"], times[f"baseline_{what}"])])
+    for clock in ("", "cpu_"):
+        out[f"{clock}compile_ms"] = statistics.median(times[f"{clock}compile"]) * 1000
+        for label, _ in versions:
+            key = f"{clock}{label}"
+            out[f"{key}_cold_ms"] = statistics.median(times[f"{key}_cold"]) * 1000
+            out[f"{key}_cold_to_compile"] = statistics.median(
+                [a / c for a, c in zip(times[f"{key}_cold"], times[f"{clock}compile"])])
+            for what in ("robot", "tasks"):
+                out[f"{key}_{what}_ms"] = statistics.median(times[f"{key}_{what}"]) * 1000
+                out[f"{key}_{what}_lines_per_s"] = lines[what] / statistics.median(times[f"{key}_{what}"])
+        for what in ("cold", "robot", "tasks"):
+            out[f"{clock}{what}_current_to_baseline"] = statistics.median(
+                [c / b for c, b in zip(times[f"{clock}current_{what}"], times[f"{clock}baseline_{what}"])])
     return out
 
 
@@ -209,13 +218,16 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps(r, indent=2))
             return 0
         print(f"{args.baseline} against the working tree, medians of {r['rounds']} interleaved rounds "
-              f"(same diagnostics: {r['same_diagnostics']}); compile() {r['compile_ms']:.1f} ms")
-        for label in ("baseline", "current"):
-            print(f"  {label:9s} cold {r[f'{label}_cold_ms']:8.1f} ms = {r[f'{label}_cold_to_compile']:.2f}x compile()"
-                  f"   robot file {r[f'{label}_robot_ms']:6.1f} ms ({r[f'{label}_robot_lines_per_s']:,.0f} lines/s)"
-                  f"   tasks.tdl {r[f'{label}_tasks_ms']:6.1f} ms ({r[f'{label}_tasks_lines_per_s']:,.0f} lines/s)")
-        print(f"  current / baseline: cold {r['cold_current_to_baseline']:.2f}, robot file "
-              f"{r['robot_current_to_baseline']:.2f}, tasks.tdl {r['tasks_current_to_baseline']:.2f}")
+              f"(same diagnostics: {r['same_diagnostics']})")
+        for clock, title in (("", "wall clock"), ("cpu_", "CPU time of the process")):
+            print(f" {title}: compile() {r[f'{clock}compile_ms']:.1f} ms")
+            for label in ("baseline", "current"):
+                k = f"{clock}{label}"
+                print(f"  {label:9s} cold {r[f'{k}_cold_ms']:8.1f} ms = {r[f'{k}_cold_to_compile']:.2f}x compile()"
+                      f"   robot file {r[f'{k}_robot_ms']:6.1f} ms ({r[f'{k}_robot_lines_per_s']:,.0f} lines/s)"
+                      f"   tasks.tdl {r[f'{k}_tasks_ms']:6.1f} ms ({r[f'{k}_tasks_lines_per_s']:,.0f} lines/s)")
+            print(f"  current / baseline: cold {r[f'{clock}cold_current_to_baseline']:.2f}, robot file "
+                  f"{r[f'{clock}robot_current_to_baseline']:.2f}, tasks.tdl {r[f'{clock}tasks_current_to_baseline']:.2f}")
         return 0
 
     results: dict[str, float] = {}

@@ -518,22 +518,23 @@ def check_composite_structure(ct: CompositeTask) -> list[Diagnostic]:
             else:
                 ids[ref.id] = ref
     suggest = None
+    # (a reference's ranges are read only for a diagnostic: the parser may make them when first read)
     for _, ref in ct.refs():
-        for after, rng in zip(ref.after, ref.after_ranges):
+        for i, after in enumerate(ref.after):
             if after not in ids:
                 if suggest is None:  # a budget in proportion to the composite task: linear in all
                     suggest = Suggester(ids, 0.5, budget=max(20_000, 20 * len(ids)))
                 close = suggest(after)
                 hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
                 out.append(diag("TDL104", f"after({after!r}) names no id in composite task {ct.name!r}{hint}",
-                                f, rng, data={"suggestions": close}))
+                                f, ref.after_ranges[i], data={"suggestions": close}))
     params = {p.name for p in ct.parameters}
     for _, ref in ct.refs():
-        for name, rng in zip(ref.positional, ref.positional_ranges):
+        for i, name in enumerate(ref.positional):
             if name not in params:
                 known = ", ".join(p.name for p in ct.parameters) or "none"
                 out.append(diag("TDL110", f"{name!r} is not a parameter of composite task {ct.name!r} "
-                                          f"(its parameters: {known})", f, rng))
+                                          f"(its parameters: {known})", f, ref.positional_ranges[i]))
     out.extend(_check_sync(ct))
     out.extend(_check_cycles(ct))
     return out

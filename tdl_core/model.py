@@ -1,6 +1,7 @@
 """The semantic model of TDL documents: frozen dataclasses, every element with its source range.
 
 `range` spans the whole element; `name_range` just its name (what go-to-definition jumps to).
+A parser's fast path may leave an object's ranges to be made when first read (`_LazyRanges`).
 """
 
 from __future__ import annotations
@@ -9,6 +10,37 @@ from dataclasses import dataclass, field
 
 from .diagnostics import Diagnostic
 from .text import Range
+
+
+class _LazyRanges:
+    """Base of the model classes whose ranges the parser can leave to be made on first read: a task
+    file has thousands of action references with six ranges each, and checking a valid workspace reads
+    none of them. Such an object is made with the fields named in its class's `_LAZY` unset and
+    `_lazy` = (function, arguments); the first read of any of them stores function(*arguments), the
+    values of all `_LAZY` fields in order. Every other way of reading an object (equality, hashing,
+    repr, copies, pickles, dataclasses.replace) reads its fields too, so it sees exactly what eager
+    construction makes; an object made by its constructor has every field set and never gets here."""
+
+    __slots__ = ("_lazy",)
+    _LAZY: tuple[str, ...] = ()
+
+    def __getattr__(self, name: str):  # only called when a field is unset (or there is no such attribute)
+        cls = type(self)
+        if name in cls._LAZY:
+            try:
+                lazy = _LAZY_SLOT.__get__(self, cls)
+            except AttributeError:
+                lazy = None
+            if lazy is not None:
+                make, args = lazy
+                for key, value in zip(cls._LAZY, make(*args)):
+                    object.__setattr__(self, key, value)
+                object.__setattr__(self, "_lazy", None)
+                return object.__getattribute__(self, name)
+        raise AttributeError(f"{cls.__name__!r} object has no attribute {name!r}")
+
+
+_LAZY_SLOT = _LazyRanges.__dict__["_lazy"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -124,7 +156,7 @@ class Robot:
 
 
 @dataclass(frozen=True, slots=True)
-class ActionRef:
+class ActionRef(_LazyRanges):
     """A reference to a simple action inside a task: `name(id="x", sync(1), after("y"), args=("a")):`.
 
     `positional` holds bare names such as the `lat, lng` of `goTo(lat,lng):`; they are bound to the
@@ -145,6 +177,9 @@ class ActionRef:
     positional: tuple[str, ...] = ()
     positional_ranges: tuple[Range, ...] = ()
     args_range: Range | None = None  # the parentheses of the reference, for signature help
+
+    _LAZY = ("range", "name_range", "id_range", "sync_range", "after_ranges", "arg_ranges", "positional_ranges",
+             "args_range")
 
     @property
     def argument_count(self) -> int:

@@ -334,6 +334,8 @@ class _Builder:
         i = 0
         first = True
         file = self.file
+        new = tuple.__new__
+        ref_end = None
         while i < n:
             ln = lines[i]
             if ln.blank:
@@ -366,7 +368,7 @@ class _Builder:
                     if m is None or (task_head is not None and not refs):
                         break
                     if task_head is not None:
-                        tasks.append(self._scanned_task(task_head, task_line, refs))
+                        tasks.append(_scanned_task(task_head, task_line, refs, ref_end))
                     task_head, task_line, refs, w2 = m, ln2, [], None
                 elif task_head is not None and indent > w1 and (w2 is None or indent == w2):
                     m = ref_re.match(text, ln2.start, ln2.end)
@@ -374,23 +376,20 @@ class _Builder:
                         break
                     w2 = indent
                     refs.append(_ref_at(m.group(1), k, m.start(1) - ln2.start))
+                    ref_end = new(Position, (k, m.end(1) - ln2.start))  # (the reference's range is made when read)
                 else:
                     break
                 last = k
             else:
                 if task_head is not None and refs:
-                    tasks.append(self._scanned_task(task_head, task_line, refs))
+                    task = _scanned_task(task_head, task_line, refs, ref_end)
+                    tasks.append(task)
                     name, name_range, params = _scanned_head(head, ln)
-                    start = Position(ln.number, head.start(1) - ln.start)
-                    found.append((i, last, CompositeTask(name, file, Range(start, tasks[-1].range.end),
+                    start = new(Position, (ln.number, head.start(1) - ln.start))
+                    found.append((i, last, CompositeTask(name, file, new(Range, (start, ref_end)),
                                                          name_range, params, tuple(tasks))))
             i = j
         return found
-
-    def _scanned_task(self, head: re.Match, line: layout.Line, refs: list[ActionRef]) -> Task:
-        name, name_range, _ = _scanned_head(head, line)
-        start = Position(line.number, head.start(1) - line.start)
-        return Task(name, Range(start, refs[-1].range.end), name_range, tuple(refs))
 
     def _blank_stray_lines(self, base: int) -> None:
         """Lines at the top level that start no item (`layout.Line.item` false). One that looks like
@@ -911,11 +910,21 @@ def _scanned_head(m: re.Match, line: layout.Line) -> tuple[str, Range, tuple[Par
     h = _HEAD_LINE.match(m.group(1))
     number = line.number
     col = m.start(1) - line.start
-    name_range = Range(Position(number, col + h.start(2)), Position(number, col + h.end(2)))
+    new, P, R = tuple.__new__, Position, Range
+    name_range = new(R, (new(P, (number, col + h.start(2))), new(P, (number, col + h.end(2)))))
+    if h.end(3) == h.start(3):
+        return h.group(2), name_range, ()
     c0 = col + h.start(3)
-    params = tuple(Parameter(p.group(), Range(Position(number, c0 + p.start()), Position(number, c0 + p.end())))
-                   for p in _PARAM_NAME.finditer(h.group(3))) if h.end(3) > h.start(3) else ()
+    params = tuple([Parameter(p.group(), new(R, (new(P, (number, c0 + p.start())), new(P, (number, c0 + p.end())))))
+                    for p in _PARAM_NAME.finditer(h.group(3))])
     return h.group(2), name_range, params
+
+
+def _scanned_task(head: re.Match, line: layout.Line, refs: list[ActionRef], end: Position) -> Task:
+    """The Task of a TASK_LINE matched in group 1 of `head`, its references, and where the last ends."""
+    name, name_range, _ = _scanned_head(head, line)
+    start = tuple.__new__(Position, (line.number, head.start(1) - line.start))
+    return Task(name, tuple.__new__(Range, (start, end)), name_range, tuple(refs))
 
 
 _SA_HEAD = re.compile(r"[ \t\f]*(simpleAction[ \t]+([A-Za-z_][A-Za-z0-9_]*)[ \t]*\(([^)]*)\))")  # _HEAD_LINE's groups
@@ -932,6 +941,14 @@ def _start_line(c: CompositeTask) -> int:
 def _blank_blocks(text: str, lines: list[layout.Line], blocks) -> str | None:
     """`text` with the lines of `blocks` ((first, last line, _) each) turned into spaces (same length
     and line breaks), or None when nothing but blank lines would remain (nothing for lark to read)."""
+    prev = 0  # nothing to blank when every line outside the blocks is blank already (a task file)
+    for first, last, _ in blocks:
+        if any(not ln.blank for ln in lines[prev:first]):
+            break
+        prev = last + 1
+    else:
+        if not any(not ln.blank for ln in lines[prev:]):
+            return None
     pieces, pos = [], 0
     for first, last, _ in blocks:
         start, end = lines[first].start, lines[last].end
@@ -953,7 +970,155 @@ def _spaces(m: re.Match) -> str:
 
 def _ref_at(value: str, line: int, col: int) -> ActionRef:
     """The ActionRef of the text `value` of a REF_LINE token starting at (`line`, `col`) in the document
-    (`_Builder._ref_line`; `_Builder._scan_composites` reads well-formed task lines without lark)."""
+    (`_Builder._ref_line`; `_Builder._scan_composites` reads well-formed task lines without lark): what
+    `_ref_at_pieces` makes of it. Its name and values are read here, from its tokens but for spaces
+    (one findall); its ranges when first read (`model._LazyRanges`, `_ref_ranges`)."""
+    tokens = _REF_VALUE_TOKEN.findall(value)
+    id_ = sync = None
+    after: list[str] = []
+    args: list[str] = []
+    positional: list[str] = []
+    # what the token read last opened: 0 nothing (an option may start), 1 `id`, 2 `sync`, 3 `after (`,
+    # 4 `args`, 5 `args = (`
+    mode = 0
+    for t in tokens[2:-2]:  # after the name and '(', before the closing ')' and ':'
+        c = t[0]
+        if c == '"' or c == "'":
+            text = t[1:-1]
+            if "\\" in text:
+                text = _UNESCAPE.sub(r"\1", text)
+            if mode == 1:
+                id_, mode = text, 0
+            elif mode == 3:
+                after.append(text)
+            else:
+                args.append(text)
+                if mode == 4:
+                    mode = 0
+        elif c == "(":
+            if mode == 4:
+                mode = 5
+        elif c == ")":
+            mode = 0  # the end of sync(...), after(...) or args=(...)
+        elif c in _NUMBER_START:
+            if mode == 2:
+                sync = int(t)
+            else:
+                args.append(t)
+                if mode == 4:
+                    mode = 0
+        elif c != "=" and c != ",":  # a name
+            if t == "id":
+                mode = 1
+            elif t == "sync":
+                mode = 2
+            elif t == "after":
+                mode = 3
+            elif t == "args":
+                mode = 4
+            else:
+                positional.append(t)
+    if mode or len(tokens) < 4 or tokens[1] != "(" or tokens[-2] != ")" or tokens[-1] != ":":  # (not a REF_LINE)
+        return _ref_at_pieces(value, line, col)
+    ref = _new_object(ActionRef)
+    _set(ref, "name", tokens[0])
+    _set(ref, "id", id_)
+    _set(ref, "sync", sync)
+    _set(ref, "after", tuple(after))
+    _set(ref, "args", tuple(args))
+    _set(ref, "positional", tuple(positional))
+    _set(ref, "_lazy", (_ref_ranges, (value, line, col)))
+    return ref
+
+
+_new_object, _set = object.__new__, object.__setattr__
+
+
+def _ref_ranges(value: str, line: int, col: int) -> tuple:
+    """The ranges of the ActionRef `_ref_at` makes (its `_LAZY` fields, in order), when first read.
+    One pass over its tokens (one findall: runs of spaces and tabs are tokens too, so each token's
+    column is the sum of the lengths before it), and its ranges are made as plain tuples are: what
+    `_ref_at_pieces` makes of the same text."""
+    new, P, R = tuple.__new__, Position, Range
+    tokens = _REF_TOKEN.findall(value)
+    name = tokens[0]
+    start = new(P, (line, col))
+    pos = col + len(name)
+    name_range = new(R, (start, new(P, (line, pos))))
+    id_ = id_range = sync = sync_range = open_ = close = None
+    after: list[str] = []
+    after_ranges: list[Range] = []
+    args: list[str] = []
+    arg_ranges: list[Range] = []
+    positional: list[str] = []
+    positional_ranges: list[Range] = []
+    # what the token read last opened: 0 nothing (an option may start), 1 `id`, 2 `sync`, 3 `after (`,
+    # 4 `args`, 5 `args = (`
+    mode = sync_start = 0
+    for t in tokens[1:]:
+        c = t[0]
+        size = len(t)
+        if c == " " or c == "\t":
+            pass
+        elif c == '"' or c == "'":
+            rng = new(R, (new(P, (line, pos)), new(P, (line, pos + size))))
+            text = t[1:-1]
+            if "\\" in text:
+                text = _UNESCAPE.sub(r"\1", text)
+            if mode == 1:
+                id_, id_range, mode = text, rng, 0
+            elif mode == 3:
+                after.append(text)
+                after_ranges.append(rng)
+            else:
+                args.append(text)
+                arg_ranges.append(rng)
+                if mode == 4:
+                    mode = 0
+        elif c == "(":
+            if open_ is None:
+                open_ = pos
+            elif mode == 4:
+                mode = 5
+        elif c == ")":
+            if mode == 0:
+                close = pos
+            elif mode == 2:
+                sync_range = new(R, (new(P, (line, sync_start)), new(P, (line, pos + 1))))
+                mode = 0
+            else:  # the end of after(...) or of args=(...)
+                mode = 0
+        elif c in _NUMBER_START:
+            if mode == 2:
+                sync = int(t)
+            else:
+                args.append(t)
+                arg_ranges.append(new(R, (new(P, (line, pos)), new(P, (line, pos + size)))))
+                if mode == 4:
+                    mode = 0
+        elif c not in "=,:":  # a name
+            if t == "id":
+                mode = 1
+            elif t == "sync":
+                mode, sync_start = 2, pos
+            elif t == "after":
+                mode = 3
+            elif t == "args":
+                mode = 4
+            else:
+                positional.append(t)
+                positional_ranges.append(new(R, (new(P, (line, pos)), new(P, (line, pos + size)))))
+        pos += size
+    if pos != col + len(value) or open_ is None or close is None or mode:  # (no REF_LINE token's text)
+        ref = _ref_at_pieces(value, line, col)
+        return tuple(getattr(ref, key) for key in ActionRef._LAZY)
+    return (new(R, (start, new(P, (line, pos)))), name_range, id_range, sync_range, tuple(after_ranges),
+            tuple(arg_ranges), tuple(positional_ranges), new(R, (new(P, (line, open_)), new(P, (line, close + 1)))))
+
+
+def _ref_at_pieces(value: str, line: int, col: int) -> ActionRef:
+    """`_ref_at` piece by piece (the same ActionRef; for a value whose pieces `_REF_SPACED` does not
+    cover exactly, which a REF_LINE token never has, and for the tests)."""
 
     def at(a: int, b: int) -> Range:
         return Range(Position(line, col + a), Position(line, col + b))
@@ -1020,6 +1185,14 @@ def _ref_at(value: str, line: int, col: int) -> ActionRef:
 # The pieces of a REF_LINE token (already known to be well formed): strings, numbers, names, punctuation.
 _REF_PIECE = re.compile(r"""(?:"(?:\\[^\n\r]|[^"\\\n\r])*"|'(?:\\[^\n\r]|[^'\\\n\r])*')"""
                         r"|-?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+)|[A-Za-z_][A-Za-z0-9_]*|[(),=:]")
+# The tokens of a REF_LINE token for `_ref_at`: runs of spaces and tabs, punctuation, strings, and names or
+# numbers (which a REF_LINE token always ends with a space, a tab or punctuation).
+_REF_TOKEN = re.compile(r"[ \t]+|[(),=:]|[^ \t(),=:\"']+"
+                        r'|"[^"\\\n\r]*(?:\\[^\n\r][^"\\\n\r]*)*"'
+                        r"|'[^'\\\n\r]*(?:\\[^\n\r][^'\\\n\r]*)*'")
+_NUMBER_START = frozenset("-.0123456789")
+_REF_VALUE_TOKEN = re.compile(_REF_TOKEN.pattern[len("[ \\t]+|"):])  # the same but for the spaces
+_UNESCAPE = re.compile(r"\\(.)")
 _PIECE_KIND = {'"': "s", "'": "s", "(": "(", ")": ")", ",": ",", "=": "=", ":": ":",
                **{c: "n" for c in "-.0123456789"}}
 
@@ -1064,9 +1237,10 @@ def _unquote(tok: Token) -> str:
     return s
 
 
-# An ASCII text has a blank line, whitespace at the end of a line or a CR only if this matches (or it
-# ends in whitespace): for ASCII, \s is exactly str.isspace's characters, a newline among them.
-_WHITESPACE_NEWLINE = re.compile(r"\s\n|\r")
+# An ASCII text has a blank line, whitespace at the end of a line or a CR only if it holds one of these
+# (or it ends in whitespace): an ASCII whitespace character (str.isspace's, a newline among them) before
+# a newline, or a CR. (Each is a search at C speed: the regular expression `\s\n|\r` took 8 times as long.)
+_WHITESPACE_NEWLINE = ("\r",) + tuple(c + "\n" for c in map(chr, range(128)) if c.isspace())
 
 
 def dedent(raw: str) -> tuple[str, tuple[int, ...]]:
@@ -1080,7 +1254,7 @@ def dedent(raw: str) -> tuple[str, tuple[int, ...]]:
     n = len(raw) - len(raw.lstrip(" \t\f"))
     first = raw[n:n + 1]
     if (raw.isascii() and first and first != "#" and not first.isspace() and not raw[-1].isspace()
-            and _WHITESPACE_NEWLINE.search(raw) is None and raw.count("\n") == raw.count("\n" + raw[:n])):
+            and not any(w in raw for w in _WHITESPACE_NEWLINE) and raw.count("\n") == raw.count("\n" + raw[:n])):
         count = raw.count("\n") + 1
         return (raw[n:].replace("\n" + raw[:n], "\n") if n else raw), (n,) * count
     return _dedent_lines(raw)

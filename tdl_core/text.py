@@ -10,20 +10,23 @@ from __future__ import annotations
 
 import bisect
 from itertools import accumulate
-from dataclasses import dataclass
+from typing import NamedTuple
 
 TAB_WIDTH = 4
 """Width of a tab when indentation of TDL lines is compared (VS Code's default)."""
 
 
-@dataclass(frozen=True, order=True, slots=True)
-class Position:
+class Position(NamedTuple):
+    """(line, column), both 0-based. A tuple: immutable, ordered, hashed and compared as one (and made
+    at C speed by `tuple.__new__(Position, (line, column))` where the parser makes many)."""
+
     line: int
     column: int
 
 
-@dataclass(frozen=True, slots=True)
-class Range:
+class Range(NamedTuple):
+    """From `start` up to but not including `end` (a tuple of two Positions, as Position is)."""
+
     start: Position
     end: Position
 

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from tdl_core import parse_document
 from tdl_core import parser as tdl_parser
 
-from test_fast_paths import header, ref_line
+from test_fast_paths import WS, header, option, ref_line
 
 EXAMPLES = int(os.environ.get("TDL_HYPOTHESIS_EXAMPLES", "200"))
 SETTINGS = settings(max_examples=EXAMPLES, deadline=None, derandomize=not os.environ.get("TDL_HYPOTHESIS_RANDOM"),
@@ -181,3 +181,66 @@ def test_an_edited_workspace_equals_a_fresh_one(tmp_path):
         for n, t in texts.items():
             fresh.set_document(n, t)
         assert shape(ws) == shape(fresh)
+
+
+def _unmade(ref, key: str) -> bool:
+    """Whether the lazily made field `key` of `ref` is still unset."""
+    return _slot(ref, key) is _UNSET
+
+
+_UNSET = object()
+
+
+def _slot(obj, key: str):
+    try:
+        return type(obj).__dict__[key].__get__(obj, type(obj))
+    except AttributeError:
+        return _UNSET
+
+
+_REF_RE = tdl_parser._line_patterns()[2]
+
+
+@st.composite
+def undamaged_ref_line(draw) -> str:
+    w = lambda: draw(WS)  # noqa: E731
+    opts = draw(st.lists(option().filter(lambda o: _REF_RE.match(f"a({o}):") is not None), max_size=5))
+    sep = draw(st.sampled_from([",", ", ", " ,", ",\t"]))
+    return f"{draw(st.sampled_from(['goTo', 'a', '_x9']))}{w()}({w()}{sep.join(opts)}{w()}){w()}:"
+
+
+@SETTINGS
+@given(line=st.one_of(ref_line(), undamaged_ref_line()), line_number=st.integers(0, 5), column=st.integers(0, 9))
+def test_a_reference_with_lazy_ranges_is_the_one_read_piece_by_piece(line, line_number, column):
+    """parser._ref_at reads a REF_LINE token's name and values, and leaves its ranges to be made when
+    first read (model._LazyRanges): the reference is the one parser._ref_at_pieces builds whole,
+    whichever field is read first, and so are its copies, pickles and replacements."""
+    import copy
+    import dataclasses
+    import pickle
+
+    _, _, ref_re = tdl_parser._line_patterns()
+    m = ref_re.match(line)
+    if m is None:
+        return
+    value = m.group(1)
+    eager = tdl_parser._ref_at_pieces(value, line_number, column)
+    for first in ("range", "args_range", "arg_ranges", None):
+        lazy = tdl_parser._ref_at(value, line_number, column)
+        assert all(_unmade(lazy, k) for k in lazy._LAZY)  # the fast path was taken: nothing made yet
+        assert (lazy.name, lazy.id, lazy.sync, lazy.after, lazy.args, lazy.positional) == \
+               (eager.name, eager.id, eager.sync, eager.after, eager.args, eager.positional)
+        assert all(_unmade(lazy, k) for k in lazy._LAZY)
+        if first is not None:
+            assert getattr(lazy, first) == getattr(eager, first)
+        assert lazy == eager and hash(lazy) == hash(eager) and repr(lazy) == repr(eager)
+        assert not any(_unmade(lazy, k) for k in lazy._LAZY)
+    for make in (copy.copy, copy.deepcopy, lambda r: pickle.loads(pickle.dumps(r)), dataclasses.replace):
+        assert make(tdl_parser._ref_at(value, line_number, column)) == eager
+
+
+def test_a_lazy_reference_has_no_other_attributes():
+    ref = tdl_parser._ref_at('go(lat, "a", id="x"):', 3, 4)
+    assert not hasattr(ref, "nothing") and not hasattr(ref, "_LAZY_nothing")
+    assert ref.range.end.column == 4 + len('go(lat, "a", id="x"):')
+    assert not hasattr(ref, "nothing")
