@@ -497,10 +497,12 @@ class _Linted:
     robot object (an unchanged robot is the same object in the next version: the incremental parser
     reuses it) and of each block by its text (a block that moved is shifted, not linted again)."""
 
-    __slots__ = ("doc", "out", "robots", "blocks", "pending")
+    __slots__ = ("doc", "out", "robots", "blocks", "pending", "resume")
 
-    def __init__(self, doc, out, robots, blocks, pending) -> None:
+    def __init__(self, doc, out, robots, blocks, pending, resume=(0, 0)) -> None:
         self.doc, self.out, self.robots, self.blocks, self.pending = doc, out, robots, blocks, pending
+        # when pending: (the first robot not linted whole, the length of `out` before its warnings)
+        self.resume = resume
 
 
 _LINTED: dict[str, _Linted] = {}  # file -> its last lint
@@ -550,7 +552,14 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
     linted = 0
     pending = False
     out: list[Diagnostic] = []
-    for robot in doc.robots:
+    start = 0
+    if cached is not None and cached.doc is doc:
+        # The next round of the same document: the robots before the first one left are done (their
+        # warnings are the start of `out`); the dicts go on (each robot and block is the same again).
+        start, done = cached.resume
+        robots, blocks, out = old_robots, old_blocks, cached.out[:done]
+    resume = None
+    for at, robot in enumerate(doc.robots[start:] if start else doc.robots, start):
         hit = old_robots.get(id(robot))
         if hit is not None and hit[0] is robot:
             robots[id(robot)] = hit
@@ -583,11 +592,25 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
             mine.extend(diags)
         if complete:
             robots[id(robot)] = (robot, mine, keys)
+        elif resume is None:
+            resume = (at, len(out))
         out.extend(mine)
     if len(_LINTED) > 64:
         _LINTED.clear()
-    _LINTED[doc.file] = _Linted(doc, out, robots, blocks, pending)
+    _LINTED[doc.file] = _Linted(doc, out, robots, blocks, pending, resume or (0, 0))
     return out
+
+
+def lint_more(doc: Document | None) -> bool:
+    """The next round of `doc`'s pending lint (`lint_document`): whether its warnings now differ from
+    what the last call returned (a round that found nothing new changes no publish)."""
+    cached = _LINTED.get(doc.file) if doc is not None else None
+    if cached is None or cached.doc is not doc:
+        lint_document(doc)
+        return True
+    before = cached.out
+    after = lint_document(doc)
+    return len(before) != len(after) or any(a is not b for a, b in zip(before, after))
 
 
 def lint_pending(files) -> bool:

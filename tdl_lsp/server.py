@@ -11,6 +11,8 @@ import argparse
 import asyncio
 import functools
 import gc
+import inspect
+import json
 import logging
 import os
 import sys
@@ -55,6 +57,7 @@ class TdlServer(LanguageServer):
         self.pull = False  # the client asks for diagnostics itself (textDocument/diagnostic)
         self._pending: asyncio.TimerHandle | None = None
         self._debounced = False  # the pending publish is an edit's (DEBOUNCE_S), not a lint round's
+        self._lint_round = False  # the pending publish is only a lint round's
         self._dirty_versions: dict[str, int | None] = {}
         self.shutdown_received = False
         self._idle: asyncio.TimerHandle | None = None
@@ -64,7 +67,8 @@ class TdlServer(LanguageServer):
         self.exit_code = 0  # 1 after an `exit` that no `shutdown` preceded; 0 too when stdin just closes
 
     # ----- diagnostics
-    def schedule(self, uri: str | None = None, version: int | None = None, delay: float = DEBOUNCE_S) -> None:
+    def schedule(self, uri: str | None = None, version: int | None = None, delay: float = DEBOUNCE_S,
+                 lint_round: bool = False) -> None:
         if uri is not None:
             self._dirty_versions[uri] = version
         loop = asyncio.get_event_loop()
@@ -72,6 +76,7 @@ class TdlServer(LanguageServer):
             self._pending.cancel()
         self._pending = loop.call_later(delay, self.publish)
         self._debounced = delay == DEBOUNCE_S
+        self._lint_round = lint_round  # only a round of pending Python warnings (see `_lint_again`)
         if self._idle is not None:
             self._idle.cancel()
         self._idle = loop.call_later(IDLE_GC_S, self.idle_gc)
@@ -97,8 +102,16 @@ class TdlServer(LanguageServer):
 
     def publish(self) -> None:
         self._pending = None
+        lint_round, self._lint_round = self._lint_round, False
         try:
             dirty, self._dirty_versions = self._dirty_versions, {}
+            if lint_round and not dirty and not self.state.lint_more():
+                # Nothing changed since the last publish but the warnings still pending, and this
+                # round found none: no file's diagnostics differ (a round of a 5 MB document's 60k
+                # diagnostics costs 0.5 s otherwise, and keystrokes wait behind it).
+                self.settle()
+                self._lint_again()
+                return
             if self.pull:
                 if self._refresh_supported():
                     self.workspace_diagnostic_refresh(None)
@@ -109,17 +122,40 @@ class TdlServer(LanguageServer):
             # diagnostics did not change: the client learns they are current for that version, and
             # the columns of an unchanged diagnostic may still have moved in UTF-16 units.
             for uri, diags in self.state.changed_diagnostics(force=dirty.keys()).items():
-                self.text_document_publish_diagnostics(
-                    lsp.PublishDiagnosticsParams(uri=uri, diagnostics=diags, version=dirty.get(uri)))
+                self.publish_diagnostics(uri, diags, dirty.get(uri))
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
         self.settle()
         self._lint_again()
 
+    def publish_diagnostics(self, uri: str, diags: list[lsp.Diagnostic], version: int | None) -> None:
+        """`text_document_publish_diagnostics`, the same message, with each diagnostic's JSON kept for
+        the next publish (ServerState.diagnostics_json): pygls would unstructure and encode all 60k
+        diagnostics of a large broken file on every keystroke (about 0.5 s)."""
+        protocol = self.protocol
+        writer = protocol.writer
+        if writer is None:
+            self.text_document_publish_diagnostics(
+                lsp.PublishDiagnosticsParams(uri=uri, diagnostics=diags, version=version))
+            return
+        unstructure = protocol._converter.unstructure
+        envelope = json.dumps(unstructure(lsp.PublishDiagnosticsNotification(
+            params=lsp.PublishDiagnosticsParams(uri=uri, diagnostics=[], version=version))))
+        # (a string value's quotes are escaped: the first such text is the member itself)
+        body = envelope.replace('"diagnostics": []', '"diagnostics": ['
+                                + ", ".join(self.state.diagnostics_json(uri, diags, unstructure)) + "]", 1)
+        data = body.encode(protocol.CHARSET)
+        if protocol._include_headers:  # (what pygls's JsonRPCProtocol._send_data writes)
+            data = (f"Content-Length: {len(data)}\r\n"
+                    f"Content-Type: {protocol.CONTENT_TYPE}; charset={protocol.CHARSET}\r\n\r\n").encode() + data
+        res = writer.write(data)
+        if inspect.isawaitable(res):
+            asyncio.ensure_future(res)
+
     def _lint_again(self) -> None:
         if self._pending is None and python_code.lint_pending(self.state.open):
             # A large document's Python warnings are linted a budget at a time: publish again soon.
-            self.schedule(delay=LINT_AGAIN_S)
+            self.schedule(delay=LINT_AGAIN_S, lint_round=True)
 
     def _warm_up(self) -> None:
         try:

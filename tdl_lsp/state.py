@@ -112,9 +112,10 @@ class ServerState:
         # uri (or "*": the workspace checks) -> an internal error met while checking it; published as
         # one more diagnostic, so that a crash is never silent (see `internal_error_diagnostic`)
         self.internal_errors: dict[str, str] = {}
-        # id -> (core diagnostic, its LSP form) of the last publish, and of the one being made
-        self._converted: dict[int, tuple[Diagnostic, lsp.Diagnostic]] = {}
-        self._converting: dict[int, tuple[Diagnostic, lsp.Diagnostic]] = {}
+        # uri -> {id: (core diagnostic, its LSP form)} of the file's last publish (see `lsp_diagnostic`),
+        # and uri -> {id(LSP form): (it, its JSON)} (see `diagnostics_json`)
+        self._converted: dict[str, dict[int, tuple[Diagnostic, lsp.Diagnostic]]] = {}
+        self._json: dict[str, dict[int, tuple[lsp.Diagnostic, str]]] = {}
 
     @property
     def ws(self) -> Workspace:
@@ -233,20 +234,40 @@ class ServerState:
             self.remove(uri)
 
     # ----- diagnostics
-    def lsp_diagnostic(self, d: Diagnostic, lines: Lines, reuse: bool = False) -> lsp.Diagnostic:
+    def lsp_diagnostic(self, d: Diagnostic, lines: Lines, reuse: tuple[dict, dict] | None = None) -> lsp.Diagnostic:
         """`d` for the client. Without related places, in an ASCII text, the result depends on `d` alone:
-        with `reuse` (the publishes) it is kept for the same Diagnostic object (the parser and the checks
-        hand out the same objects for what an edit did not touch), so that a keystroke in a file with
-        60k diagnostics converts the few that changed, not all of them."""
-        if reuse and lines.ascii and not d.related:
-            hit = self._converted.get(id(d))
+        with `reuse` (the publishes: the file's conversions of its last publish, and the dict of this
+        one's) it is kept for the same Diagnostic object (the parser and the checks hand out the same
+        objects for what an edit did not touch), so that a keystroke in a file with 60k diagnostics
+        converts the few that changed, not all of them."""
+        if reuse is not None and lines.ascii and not d.related:
+            last, now = reuse
+            hit = last.get(id(d))
             if hit is not None and hit[0] is d:
-                self._converting[id(d)] = hit
+                now[id(d)] = hit
                 return hit[1]
             out = self._lsp_diagnostic(d, lines)
-            self._converting[id(d)] = (d, out)
+            now[id(d)] = (d, out)
             return out
         return self._lsp_diagnostic(d, lines)
+
+    def diagnostics_json(self, uri: str, diags: list[lsp.Diagnostic], unstructure) -> list[str]:
+        """The JSON text of each of `diags` (as `json.dumps(unstructure(d))`), kept per LSP object for
+        the file's next publish: a keystroke in a file with 60k diagnostics encodes the few it changed
+        (`lsp_diagnostic` hands out the same objects for the others)."""
+        import json
+
+        last = self._json.get(uri, {})
+        now: dict[int, tuple[lsp.Diagnostic, str]] = {}
+        out = []
+        for d in diags:
+            hit = last.get(id(d))
+            if hit is None or hit[0] is not d:
+                hit = (d, json.dumps(unstructure(d)))
+            now[id(d)] = hit
+            out.append(hit[1])
+        self._json[uri] = now
+        return out
 
     def _lsp_diagnostic(self, d: Diagnostic, lines: Lines) -> lsp.Diagnostic:
         related = None
@@ -284,6 +305,17 @@ class ServerState:
                 diags = sorted(diags + extra, key=lambda d: (d.range.start, d.range.end, d.code))
         return diags
 
+    def lint_more(self) -> bool:
+        """A round of the open documents' pending Python warnings: whether any of them changed (else
+        no file's diagnostics did, and there is nothing to publish)."""
+        from . import python_code
+
+        changed = False
+        for uri in sorted(self.open):
+            if self.python_warnings and python_code.lint_pending([uri]):
+                changed |= python_code.lint_more(self.ws.document(uri))
+        return changed
+
     def _all_diagnostics(self) -> dict[str, list[Diagnostic]]:
         """Every file's diagnostics; if the workspace checks fail, each file's own (per-document)
         ones, and the failure is recorded for every file. A document whose check failed is listed
@@ -305,7 +337,6 @@ class ServerState:
         """Diagnostics of every file whose set differs from what was last published, and of the
         files in `force` in any case."""
         out = {}
-        self._converting = {}
         all_diags = self._all_diagnostics()
         for uri, diags in all_diags.items():
             diags = self.file_diagnostics(uri, diags)
@@ -321,12 +352,15 @@ class ServerState:
                 key = [(d.code, d.message, d.range, d.severity) for d in diags]
             if last is None or last[1] != key or uri in force:
                 lines = self.lines(uri)
-                out[uri] = [self.lsp_diagnostic(d, lines, True) for d in diags]
+                # What this publish converts is what the file's next one may reuse.
+                reuse = (self._converted.get(uri, {}), {})
+                out[uri] = [self.lsp_diagnostic(d, lines, reuse) for d in diags]
+                self._converted[uri] = reuse[1]
             self.published[uri] = (diags, key)
         for uri in list(self.published):
             if uri not in all_diags:
                 del self.published[uri]
+                self._converted.pop(uri, None)
+                self._json.pop(uri, None)
                 out[uri] = []
-        # What this publish converted is what the next one may reuse.
-        self._converted, self._converting = self._converting, {}
         return out
