@@ -383,3 +383,15 @@ def test_two_leaders_of_one_term_end_with_the_smaller_name_leading_and_one_ledge
     bus.run(30, stop=finished("m"))
     assert bus.mission("m")["status"] == "completed"
     assert bus.ledger()["leader"] == "r0" and bus.ledger()["term"] == 1
+
+
+def test_the_generated_parameter_defaults_are_the_runtimes():
+    """generator/viewmodel.py writes each robot's task_allocation.yaml; runtime.agent.Timings is what
+    a node without that file runs with: the two must not drift apart."""
+    from generator.viewmodel import TASK_ALLOCATION_PARAMETERS as GEN
+
+    d = Timings()
+    runtime = {"heartbeat_period": d.heartbeat, "lost_timeout": d.lost, "election_delay": d.election,
+               "bid_window": d.bid_window, "ack_timeout": d.ack, "action_timeout": d.action,
+               "max_attempts": d.max_attempts}
+    assert {k: GEN[k] for k in runtime} == runtime
