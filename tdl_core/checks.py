@@ -14,6 +14,7 @@ import yaml
 
 from .diagnostics import Diagnostic, Related, Severity, diag
 from .model import CodeBlock, CompositeTask, Document
+from .parser import without_collection
 from .text import TAB_WIDTH, Position, Range
 
 if TYPE_CHECKING:
@@ -258,6 +259,7 @@ def remember_robot_checks(on: bool = True) -> None:
     _ROBOT_CHECKS = {} if on else None
 
 
+@without_collection
 def check_document(doc: Document) -> list[Diagnostic]:
     """Per-document checks that need no other file: embedded code, ROS names, duplicates in a robot."""
     f = doc.file
@@ -429,6 +431,7 @@ def _accepts(action_arity: int, ref_count: int) -> bool:
     return action_arity == ref_count
 
 
+@without_collection
 def check_workspace(ws: "Workspace") -> list[Diagnostic]:
     """Checks that relate files: duplicates across files, references, allocation feasibility."""
     out: list[Diagnostic] = []

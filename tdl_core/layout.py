@@ -177,16 +177,18 @@ def split_lines(text: str) -> list[Line]:
     new = tuple.__new__  # a Line without the Python-level __new__ of a named tuple
     crs = "\r" in text
     plain = "\t" not in text and "\f" not in text  # then the indentation's width is its length
+    widths: dict[str, int] = {}  # the width of each indentation met (a file has a few)
     for number, raw in enumerate(text.split("\n")):
         body = raw[:-1] if crs and raw.endswith("\r") else raw
         stripped = body.lstrip(" \t\f")
         lead = len(body) - len(stripped)
         if lead == 0 or plain:
             indent = lead
-        elif "\t" not in body[:lead]:
-            indent = lead - body[:lead].count("\f")
         else:
-            indent = indent_width(body[:lead])
+            ws = body[:lead]
+            indent = widths.get(ws)
+            if indent is None:
+                indent = widths[ws] = lead - ws.count("\f") if "\t" not in ws else indent_width(ws)
         blank = not stripped or stripped[0] == "#" or (crs and not stripped.rstrip(" \t\f\r"))
         if not blank and first_indent is None:
             first_indent = indent

@@ -8,6 +8,8 @@ yields one precise diagnostic and everything that parses still reaches the model
 
 from __future__ import annotations
 
+import functools
+import gc
 import re
 import threading
 from functools import lru_cache
@@ -1237,12 +1239,6 @@ def _unquote(tok: Token) -> str:
     return s
 
 
-# An ASCII text has a blank line, whitespace at the end of a line or a CR only if it holds one of these
-# (or it ends in whitespace): an ASCII whitespace character (str.isspace's, a newline among them) before
-# a newline, or a CR. (Each is a search at C speed: the regular expression `\s\n|\r` took 8 times as long.)
-_WHITESPACE_NEWLINE = ("\r",) + tuple(c + "\n" for c in map(chr, range(128)) if c.isspace())
-
-
 def dedent(raw: str) -> tuple[str, tuple[int, ...]]:
     """Remove a block's common indentation. Returns the text and, per line, how many characters were
     removed. Blank lines become empty. If every line shares the same literal prefix (the usual case:
@@ -1253,10 +1249,12 @@ def dedent(raw: str) -> tuple[str, tuple[int, ...]]:
     # exactly it goes from every line (what the loops below do with such a block).
     n = len(raw) - len(raw.lstrip(" \t\f"))
     first = raw[n:n + 1]
-    if (raw.isascii() and first and first != "#" and not first.isspace() and not raw[-1].isspace()
-            and not any(w in raw for w in _WHITESPACE_NEWLINE) and raw.count("\n") == raw.count("\n" + raw[:n])):
-        count = raw.count("\n") + 1
-        return (raw[n:].replace("\n" + raw[:n], "\n") if n else raw), (n,) * count
+    if raw.isascii() and first and first != "#" and not first.isspace() and not raw[-1].isspace() and "\r" not in raw:
+        # No line is empty or ends in whitespace (str.rstrip strips what str.isspace calls whitespace),
+        # and every line starts with the first one's indentation.
+        lines = raw.split("\n")
+        if "" not in lines and "\n".join(map(str.rstrip, lines)) == raw and len(lines) - 1 == raw.count("\n" + raw[:n]):
+            return (raw[n:].replace("\n" + raw[:n], "\n") if n else raw), (n,) * len(lines)
     return _dedent_lines(raw)
 
 
@@ -1311,6 +1309,27 @@ def normalize_line_breaks(text: str) -> str:
     return _LONE_CR.sub("\n", text) if "\r" in text else text
 
 
+def without_collection(fn):
+    """`fn`, with the cyclic garbage collector paused while it runs (unless it is paused already).
+    Parsing and checking allocate hundreds of thousands of objects that are either kept (the model)
+    or freed at once by reference counting, not cyclic garbage: the collections their allocations set
+    off free nothing, and each full one traverses the whole workspace already loaded (about a tenth of
+    a cold check). Whatever cyclic garbage the call does leave is collected after it, as usual."""
+
+    @functools.wraps(fn)
+    def run(*args, **kwargs):
+        if not gc.isenabled():
+            return fn(*args, **kwargs)
+        gc.disable()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            gc.enable()
+
+    return run
+
+
+@without_collection
 def parse_document(file: str, text: str) -> Document:
     """Parse one document. Never raises on user input: problems are in `Document.diagnostics`.
     A lone carriage return is a line break (as in LSP): it is read as '\n' (same offsets)."""
