@@ -15,6 +15,8 @@ Prints, in one process:
                file, as an editor would ask (Workspace.set_document + diagnostics): p50, p95, max;
                the loaded workspace is gc.freeze()d first, as the language server does
 With --profile, cProfile of one cold parse + check (top functions by own time and by cumulative).
+With --baseline REV --fresh: bench_vs_langium's 22.8k-line rows for REV and the working tree (fresh
+processes, interleaved): load_workspace + diagnostics against compile() of the modules `tdl build` makes.
 With --baseline REV (a git revision, e.g. one before a change), the same cold parse + check and the
 reparse of a robot file and of tasks.tdl, for tdl_core as it was at REV and as it is, interleaved over
 --rounds rounds, each round also timing compile(): medians, and each version's ratio to compile() in
@@ -151,6 +153,72 @@ def compare(texts: dict[str, str], rev: str, rounds: int) -> dict:
     return out
 
 
+# Timed by the process's CPU time (the machine is shared; reading the files is not timed).
+_FRESH = """
+import gc, json, sys, time
+sys.path.insert(0, {root!r})
+t0 = time.process_time()
+from tdl_core.files import load_workspace
+t1 = time.process_time()
+{edge}
+ws, errors = load_workspace([{path!r}])
+diags = ws.all_diagnostics()
+t2 = time.process_time()
+print(json.dumps({{"build_ms": (t2 - t1) * 1000, "diagnostics": len(diags)}}))
+"""
+# As `tdl check` and `tdl-lsp` load (bench_vs_langium's second row): tables from the per-user cache, no gc.
+_EDGE = "from tdl_core.parser import enable_grammar_cache; enable_grammar_cache({cache!r}); gc.disable()"
+_COMPILE = """
+import json, time
+sources = [(p, open(p, encoding="utf-8").read()) for p in {paths!r}]
+t0 = time.process_time()
+for p, s in sources:
+    compile(s, p, "exec", dont_inherit=True)
+print(json.dumps({{"compile_ms": (time.process_time() - t0) * 1000}}))
+"""
+
+
+def fresh(args, rev: str) -> dict:
+    """--fresh: bench_vs_langium's 22.8k-line rows, tdl_core at `rev` against the working tree, each
+    in its own fresh process, interleaved: load_workspace + all_diagnostics (the grammar built, or
+    from the per-user cache with gc off as the tools do), against CPython compile() of the robot.py and
+    node modules `tdl build` makes of the workspace, in another fresh process; CPU time of each process."""
+    import subprocess
+
+    def run(code: str) -> dict:
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900)
+        if proc.returncode != 0:
+            raise RuntimeError(proc.stderr[-2000:])
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    with tempfile.TemporaryDirectory() as tmp:
+        ws = Path(tmp, "ws")
+        synthetic.make_workspace(ws, args.robots, args.actions, args.composites, args.seed)
+        build = Path(tmp, "build")
+        tdl = str(Path(sys.executable).with_name("tdl"))
+        subprocess.run([tdl, "build", str(ws), "-o", str(build)], capture_output=True, check=True, timeout=900)
+        generated = sorted(str(p) for p in build.rglob("*.py")
+                           if p.name == "robot.py" or (p.parent.name == "nodes" and p.name != "__init__.py"))
+        base = Path(tmp, "base")
+        base.mkdir()
+        load_baseline(rev, str(base))
+        Path(base, "tdl_core_baseline").rename(Path(base, "tdl_core"))
+        roots = {"baseline": str(base), "current": str(HERE.parent)}
+        times: dict[str, list[float]] = {}
+        edges = {label: _EDGE.format(cache=str(Path(tmp, f"cache-{label}"))) for label in roots}  # one each
+        for label, root in roots.items():  # the first run writes the tables' cache
+            run(_FRESH.format(root=root, edge=edges[label], path=str(ws)))
+        for _ in range(args.rounds):
+            c = run(_COMPILE.format(paths=generated))["compile_ms"]
+            times.setdefault("compile", []).append(c)
+            for label, root in roots.items():
+                for kind, edge in (("built", ""), ("edge", edges[label])):
+                    t = run(_FRESH.format(root=root, edge=edge, path=str(ws)))["build_ms"]
+                    times.setdefault(f"{label}_{kind}", []).append(t)
+                    times.setdefault(f"{label}_{kind}_ratio", []).append(t / c)
+    return {k: statistics.median(v) for k, v in times.items()} | {"rounds": args.rounds, "modules": len(generated)}
+
+
 def percentile(values: list[float], p: float) -> float:
     values = sorted(values)
     k = max(0, min(len(values) - 1, round(p / 100 * (len(values) - 1))))
@@ -208,7 +276,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     ap.add_argument("--baseline", metavar="REV", help="compare with tdl_core at this git revision, interleaved")
     ap.add_argument("--rounds", type=int, default=5, help="rounds of the --baseline comparison")
+    ap.add_argument("--fresh", action="store_true", help="with --baseline: the fresh-process measure instead")
     args = ap.parse_args(argv)
+    if args.baseline and args.fresh:
+        r = fresh(args, args.baseline)
+        if args.json:
+            print(json.dumps(r, indent=2))
+            return 0
+        print(f"{args.baseline} against the working tree, fresh processes, medians of {r['rounds']} interleaved rounds; "
+              f"compile() of {r['modules']} generated modules {r['compile']:.1f} ms")
+        for label in ("baseline", "current"):
+            print(f"  {label:9s} load_workspace + diagnostics {r[f'{label}_built']:7.1f} ms = "
+                  f"{r[f'{label}_built_ratio']:.2f}x compile() (grammar built); {r[f'{label}_edge']:7.1f} ms = "
+                  f"{r[f'{label}_edge_ratio']:.2f}x (as tdl check loads: cached tables, no gc)")
+        return 0
     if args.baseline:
         with tempfile.TemporaryDirectory() as tmp:
             paths = synthetic.make_workspace(tmp, args.robots, args.actions, args.composites, args.seed)

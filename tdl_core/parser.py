@@ -32,10 +32,22 @@ _LAYOUT_TOKENS = frozenset({"_NL", "_INDENT", "_DEDENT"})
 MAX_SYNC_DIGITS = 18  # a sync group number fits a signed 64-bit integer
 
 
-def _positioned(node) -> bool:
+class _Positioned:
     """Which children give a tree its position: not the layout tokens, so that an element's range
-    ends at its last real token and not at the next line's indentation."""
-    return not (isinstance(node, Token) and node.type in _LAYOUT_TOKENS)
+    ends at its last real token and not at the next line's indentation. (A callable with a fixed
+    repr: lark keys its table cache on the str() of every option, and a function's holds its address,
+    which changes from process to process: the cache was written each time and never read.)"""
+
+    __slots__ = ()
+
+    def __call__(self, node) -> bool:
+        return not (isinstance(node, Token) and node.type in _LAYOUT_TOKENS)
+
+    def __repr__(self) -> str:
+        return "tdl_core.parser._positioned"
+
+
+_positioned = _Positioned()
 
 _lock = threading.Lock()
 _SKELETON = True  # parse code blocks' last lines only (layout.skeleton); False for tests
