@@ -12,7 +12,7 @@ from typing import NamedTuple
 from functools import cached_property
 
 from . import checks
-from .diagnostics import Diagnostic, sort_key
+from .diagnostics import Diagnostic, sorted_diagnostics
 from .model import ActionRef, CompositeTask, Document, Robot, SimpleAction, Task
 from .incremental import IncrementalParser
 from .parser import normalize_line_breaks, parse_document
@@ -41,10 +41,15 @@ class _DocIndex:
         self._changes: tuple | None = None  # (before, names, changed) of changes_since
         self.robots = doc.robots
         self.composites = doc.composite_tasks
-        self.impls: dict[str, list[tuple[Robot, SimpleAction]]] = defaultdict(list)
-        for r in doc.robots:
-            for a in r.simple_actions:
-                self.impls[a.name].append((r, a))
+        # (previous, i, j): the first i and last j robots are those of `previous` (see `_edit_of`)
+        self._edit: tuple | None = None
+        impls = self._impls_after_edit(previous) if previous is not None and previous.file == doc.file else None
+        if impls is None:
+            impls = defaultdict(list)
+            for r in doc.robots:
+                for a in r.simple_actions:
+                    impls[a.name].append((r, a))
+        self.impls: dict[str, list[tuple[Robot, SimpleAction]]] = impls
         self.refs: dict[str, list[Reference]] = defaultdict(list)
         self._plain_refs: dict[str, list[Reference]] | None = None
         # The references of each composite task, kept for the next version of the document: typing in
@@ -60,6 +65,51 @@ class _DocIndex:
             self._composite_refs[id(c)] = entry
             for ref in entry[1]:
                 self.refs[ref.ref.name].append(ref)
+
+    def _edit_of(self, before: "_DocIndex") -> tuple[int, int]:
+        """(i, j): the first i and the last j robots of `before` are those of this version (the same
+        objects), the robots between them differ."""
+        edit = self._edit
+        if edit is not None and edit[0] is before:
+            return edit[1], edit[2]
+        old, new = before.robots, self.robots
+        n = min(len(old), len(new))
+        i = 0
+        while i < n and old[i] is new[i]:
+            i += 1
+        j = 0
+        while j < n - i and old[len(old) - 1 - j] is new[len(new) - 1 - j]:
+            j += 1
+        self._edit = (before, i, j)
+        return i, j
+
+    def _impls_after_edit(self, previous: "_DocIndex") -> dict | None:
+        """`impls` from the previous version's when only a few robots differ (a keystroke): the lists
+        of only those robots' action names are made again (the robots between the parts both versions
+        share, in the order the whole build gives). None when more differ."""
+        i, j = self._edit_of(previous)
+        old, new = previous.robots, self.robots
+        gone, came = old[i:len(old) - j], new[i:len(new) - j]
+        if len(gone) > 16 or len(came) > 16:
+            return None
+        names = {a.name for r in gone for a in r.simple_actions} | {a.name for r in came for a in r.simple_actions}
+        impls = defaultdict(list, previous.impls)
+        gone_ids = {id(r) for r in gone}
+        prefix_ids = None
+        for name in names:
+            was = previous.impls.get(name, ())
+            at = next((k for k, (r, _) in enumerate(was) if id(r) in gone_ids), None)
+            kept = [e for e in was if id(e[0]) not in gone_ids]
+            if at is None:  # none of the robots that differ had it: after those of the first i robots
+                if prefix_ids is None:
+                    prefix_ids = {id(r) for r in old[:i]}
+                at = next((k for k, (r, _) in enumerate(kept) if id(r) not in prefix_ids), len(kept))
+            lst = kept[:at] + [(r, a) for r in came for a in r.simple_actions if a.name == name] + kept[at:]
+            if lst:
+                impls[name] = lst
+            else:
+                impls.pop(name, None)
+        return impls
 
     def _splice(self, previous: "_DocIndex", composites: tuple[CompositeTask, ...]) -> bool:
         """`refs` from the previous version's when at most a few composite tasks, at the same places,
@@ -110,13 +160,7 @@ class _DocIndex:
         if cached is not None and cached[0] is before:
             return cached[1], cached[2]
         old, new = before.robots, self.robots
-        n = min(len(old), len(new))
-        i = 0
-        while i < n and old[i] is new[i]:
-            i += 1
-        j = 0
-        while j < n - i and old[len(old) - 1 - j] is new[len(new) - 1 - j]:
-            j += 1
+        i, j = self._edit_of(before)
 
         def contributions(robots) -> dict[str, list]:
             out: dict[str, list] = {}
@@ -223,17 +267,20 @@ class _Index:
                 changed.update(p.impls)
             self.changed_names = changed
             for p in parts:
-                p._changes = None  # (it holds the previous version's part: versions must not chain)
+                p._changes = p._edit = None  # (they hold the previous version's part: versions must not chain)
 
     def _update_robots(self, previous: "_Index", robot_parts: tuple, replaced: list[int]) -> None:
         """The robot side from the previous version's when only the documents at `replaced` are new
         versions of the same files (a keystroke): what the full build makes, with only the action
         names of those documents looked up again (the other names keep their lists and sets)."""
         self.robots = [r for p in robot_parts for r in p.robots]
-        by_name = defaultdict(list)
-        for r in self.robots:
-            by_name[r.name].append(r)
-        self.robots_by_name = dict(by_name)
+        by_name = self._robots_by_name_after_edit(previous, robot_parts, replaced)
+        if by_name is None:
+            by_name = defaultdict(list)
+            for r in self.robots:
+                by_name[r.name].append(r)
+            by_name = dict(by_name)
+        self.robots_by_name = by_name
         names: set[str] = set()
         changed: set[str] = set()  # names whose robots or parameters differ (typing in code changes none)
         touched = {}
@@ -279,6 +326,32 @@ class _Index:
                         have = capability[key] = set()
                     have.add(r.name)
         self.impls, self.capability = impls, capability
+
+    @staticmethod
+    def _robots_by_name_after_edit(previous: "_Index", robot_parts: tuple, replaced: list[int]) -> dict | None:
+        """`robots_by_name` from the previous version's when a few robots of the documents at
+        `replaced` differ, each in place of one that had its name (a keystroke; robots keep their
+        names): only those names' lists are made again. None otherwise."""
+        by_name = dict(previous.robots_by_name)
+        for k in replaced:
+            before, part = previous.robot_parts[k], robot_parts[k]
+            i, j = part._edit_of(before)
+            gone, came = before.robots[i:len(before.robots) - j], part.robots[i:len(part.robots) - j]
+            if len(gone) > 16 or len(came) > 16:
+                return None
+            gone_ids = {id(r) for r in gone}
+            for name in {r.name for r in gone} | {r.name for r in came}:
+                was = by_name.get(name, ())
+                at = next((n for n, r in enumerate(was) if id(r) in gone_ids), None)
+                if at is None:
+                    return None  # a name no robot of those had: where would it go? (the whole build)
+                kept = [r for r in was if id(r) not in gone_ids]
+                lst = kept[:at] + [r for r in came if r.name == name] + kept[at:]
+                if lst:
+                    by_name[name] = lst
+                else:
+                    del by_name[name]
+        return by_name
 
     def signature(self, name: str) -> tuple:
         sig = self._signatures.get(name)
@@ -539,12 +612,12 @@ class Workspace:
         out = {}
         for f in files:
             ds = self._doc_diags.get(f, []) + self._workspace_diagnostics.get(f, [])
-            out[f] = sorted(ds, key=sort_key)
+            out[f] = sorted_diagnostics(ds)
         return out
 
     def document_diagnostics(self, file: str) -> list[Diagnostic]:
         """The diagnostics of `file` that need no other document (parse and per-document checks)."""
-        return sorted(self._doc_diags.get(file, []), key=sort_key)
+        return sorted_diagnostics(self._doc_diags.get(file, []))
 
     def all_diagnostics(self) -> list[Diagnostic]:
         return [d for ds in self.diagnostics().values() for d in ds]

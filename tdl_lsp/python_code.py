@@ -497,12 +497,13 @@ class _Linted:
     robot object (an unchanged robot is the same object in the next version: the incremental parser
     reuses it) and of each block by its text (a block that moved is shifted, not linted again)."""
 
-    __slots__ = ("doc", "out", "robots", "blocks", "pending", "resume")
+    __slots__ = ("doc", "out", "robots", "blocks", "pending", "resume", "edits")
 
-    def __init__(self, doc, out, robots, blocks, pending, resume=(0, 0)) -> None:
+    def __init__(self, doc, out, robots, blocks, pending, resume=(0, 0), edits=0) -> None:
         self.doc, self.out, self.robots, self.blocks, self.pending = doc, out, robots, blocks, pending
         # when pending: (the first robot not linted whole, the length of `out` before its warnings)
         self.resume = resume
+        self.edits = edits  # versions made by `_lint_edit` since the last whole pass
 
 
 _LINTED: dict[str, _Linted] = {}  # file -> its last lint
@@ -542,6 +543,10 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
     cached = _LINTED.get(doc.file)
     if cached is not None and cached.doc is doc and not cached.pending:
         return cached.out
+    if cached is not None and not cached.pending:
+        out = _lint_edit(doc, cached)
+        if out is not None:
+            return out
     old_robots = cached.robots if cached is not None else {}
     old_blocks = cached.blocks if cached is not None else {}
     robots: dict[int, tuple[Robot, list[Diagnostic], list[tuple]]] = {}  # id -> (robot, warnings, block keys)
@@ -598,6 +603,68 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
     if len(_LINTED) > 64:
         _LINTED.clear()
     _LINTED[doc.file] = _Linted(doc, out, robots, blocks, pending, resume or (0, 0))
+    return out
+
+
+# After this many versions made by `_lint_edit` (whose block cache keeps the blocks of the robots it
+# replaced), the next version is linted by the whole pass, which keeps only the blocks in use.
+LINT_EDITS_MAX = 200
+
+
+def _lint_edit(doc: Document, cached: _Linted) -> list[Diagnostic] | None:
+    """`lint_document` of a new version of a completely linted document when only a few robots differ
+    (the same objects at the start and at the end: a keystroke): those robots are linted, the others'
+    warnings are the previous version's parts of `out` (the robots' warnings follow one another in
+    robot order). The same result as the whole pass, without reading every robot. None when it does
+    not apply."""
+    old, new = cached.doc.robots, doc.robots
+    if cached.edits >= LINT_EDITS_MAX or cached.doc.file != doc.file:
+        return None
+    n = min(len(old), len(new))
+    i = 0
+    while i < n and old[i] is new[i]:
+        i += 1
+    j = 0
+    while j < n - i and old[len(old) - 1 - j] is new[len(new) - 1 - j]:
+        j += 1
+    gone, came = old[i:len(old) - j], new[i:len(new) - j]
+    if len(gone) > 16 or len(came) > 16:
+        return None
+    robots, blocks = cached.robots, cached.blocks
+    try:
+        if i <= j:
+            a = sum(len(robots[id(r)][1]) for r in old[:i])
+            b = a + sum(len(robots[id(r)][1]) for r in gone)
+        else:
+            b = len(cached.out) - sum(len(robots[id(r)][1]) for r in old[len(old) - j:])
+            a = b - sum(len(robots[id(r)][1]) for r in gone)
+    except KeyError:  # (a robot not linted: cannot happen when nothing is pending)
+        return None
+    mid: list[Diagnostic] = []
+    for r in gone:
+        robots.pop(id(r), None)
+    for robot in came:
+        mine: list[Diagnostic] = []
+        keys: list[tuple] = []
+        known: dict[str, frozenset[str] | None] = {}
+        for block, action in _python_blocks(robot):
+            kind = "setup" if block is robot.setup else "action" if action is not None else "node"
+            if kind not in known:
+                known[kind] = known_names(robot, kind)
+            key = (kind, block.text, known[kind], action.name if action is not None else None,
+                   tuple(p.name for p in action.parameters) if action is not None else ())
+            entry = blocks.get(key)
+            if entry is None:
+                entry = blocks[key] = (block.first_line, lint_block(doc.file, robot, block, action))
+            keys.append(key)
+            first, diags = entry
+            if diags and first != block.first_line:
+                diags = _shift_lines(diags, block.first_line - first)
+            mine.extend(diags)
+        robots[id(robot)] = (robot, mine, keys)
+        mid.extend(mine)
+    out = cached.out[:a] + mid + cached.out[b:]
+    _LINTED[doc.file] = _Linted(doc, out, robots, blocks, False, (0, 0), cached.edits + 1)
     return out
 
 

@@ -7,6 +7,7 @@ columns) is converted here, once, at the edge.
 
 from __future__ import annotations
 
+import bisect
 import gc
 import logging
 import os
@@ -82,6 +83,22 @@ class Lines:
                 i += 1
             col = i
         return Position(pos.line, min(col, len(line)))
+
+
+def _lint_key(d: Diagnostic) -> tuple:
+    return (d.range.start, d.range.end, d.code)
+
+
+def _merged(diags: list[Diagnostic], extra: list[Diagnostic]) -> list[Diagnostic]:
+    """`sorted(diags + extra, key=_lint_key)` for `diags` of one file sorted by position (so by this
+    key too): the few `extra` ones, sorted, are inserted after their equals (as the stable sort puts
+    them), not 60k diagnostics sorted again."""
+    if len(extra) > 64 or not diags or diags[0].file != diags[-1].file:  # (sorted by file first)
+        return sorted(diags + extra, key=_lint_key)
+    out = list(diags)
+    for d in sorted(extra, key=_lint_key):
+        out.insert(bisect.bisect_right(out, _lint_key(d), key=_lint_key), d)
+    return out
 
 
 def internal_error_diagnostic(uri: str, error: str) -> Diagnostic:
@@ -302,7 +319,7 @@ class ServerState:
 
             extra = python_code.lint_document(self.ws.document(uri))
             if extra:
-                diags = sorted(diags + extra, key=lambda d: (d.range.start, d.range.end, d.code))
+                diags = _merged(diags, extra)
         return diags
 
     def lint_more(self) -> bool:
