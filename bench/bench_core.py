@@ -10,7 +10,8 @@ Prints, in one process:
                per-document checks, cross-file checks)
   compile()    CPython's compile() of the same embedded Python (each simple action wrapped in a def,
                as the generator does) and ast.parse of it, and the ratio of `cold` to each
-  reparse      parse_document of one robot file (~400 lines) from scratch, and of tasks.tdl
+  reparse      parse_document of one robot file (~400 lines) from scratch (the core's caches emptied
+               before each), and of tasks.tdl
   keystroke    one character typed in a robot file or in tasks.tdl, then the diagnostics of that
                file, as an editor would ask (Workspace.set_document + diagnostics): p50, p95, max;
                the loaded workspace is gc.freeze()d first, as the language server does
@@ -18,7 +19,7 @@ With --profile, cProfile of one cold parse + check (top functions by own time an
 With --baseline REV --fresh: bench_vs_langium's 22.8k-line rows for REV and the working tree (fresh
 processes, interleaved): load_workspace + diagnostics against compile() of the modules `tdl build` makes.
 With --baseline REV (a git revision, e.g. one before a change), the same cold parse + check and the
-reparse of a robot file and of tasks.tdl, for tdl_core as it was at REV and as it is, interleaved over
+reparse of a robot file and of tasks.tdl (caches emptied), for tdl_core as it was at REV and as it is, interleaved over
 --rounds rounds, each round also timing compile(): medians, and each version's ratio to compile() in
 the same round (the machine is shared: read the ratios, not the absolute times), by the wall clock and
 by the process's CPU time.
@@ -59,9 +60,11 @@ def clear_caches(modules=(checks, tdl_parser)) -> None:
                 clear()
 
 
-def timed(fn, repeat: int) -> list[float]:
+def timed(fn, repeat: int, prepare=None) -> list[float]:
     out = []
     for _ in range(repeat):
+        if prepare is not None:
+            prepare()
         gc.collect()
         t0 = time.perf_counter()
         fn()
@@ -117,7 +120,9 @@ def compare(texts: dict[str, str], rev: str, rounds: int) -> dict:
                [(d.code, d.range.start.line, d.range.start.column) for d in cold(tdl_core)]
         times: dict[str, list[float]] = {}  # wall clock; "cpu_..." the process's CPU time (less distorted by load)
 
-        def measure(key: str, fn) -> None:
+        def measure(key: str, fn, pkg=None) -> None:
+            if pkg is not None:  # a parse from scratch: no cache of an earlier parse helps it
+                clear_caches((pkg.checks, pkg.parser))
             gc.collect()
             t0, c0 = time.perf_counter(), time.process_time()
             fn()
@@ -134,7 +139,7 @@ def compare(texts: dict[str, str], rev: str, rounds: int) -> dict:
                 for what, fn in (("cold", lambda: cold(pkg)),
                                  ("robot", lambda: pkg.parse_document(robot_name, texts[robot_name])),
                                  ("tasks", lambda: pkg.parse_document("tasks.tdl", texts["tasks.tdl"]))):
-                    measure(f"{label}_{what}", fn)
+                    measure(f"{label}_{what}", fn, pkg)
     out = {"rounds": rounds, "same_diagnostics": same}
     lines = {"robot": texts[robot_name].count("\n"), "tasks": texts["tasks.tdl"].count("\n")}
     for clock in ("", "cpu_"):
@@ -367,10 +372,10 @@ def main(argv: list[str] | None = None) -> int:
     robot_name = sorted(n for n in texts if n.startswith("robot"))[0]
     robot_text = texts[robot_name]
     results["robot_file_lines"] = robot_text.count("\n")
-    reparse = timed(lambda: parse_document(robot_name, robot_text), 20)
+    reparse = timed(lambda: parse_document(robot_name, robot_text), 20, clear_caches)
     results["reparse_robot_ms_median"] = statistics.median(reparse) * 1000
     results["reparse_tasks_ms_median"] = statistics.median(timed(lambda: parse_document("tasks.tdl", texts["tasks.tdl"]),
-                                                                 5)) * 1000
+                                                                 5, clear_caches)) * 1000
 
     rng = random.Random(args.seed)
     # As the language server does: the loaded model is moved out of the collector's reach, so that

@@ -280,6 +280,8 @@ _CODE_HEADER_RE = re.compile(
     r"|rosNode[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]*\([ \t]*\)[ \t]*:)[ \t\f\r]*(?:#[^\n]*)?")
 
 
+_CODE_HEADER_WORDS = ("setup", "Parameters", "simpleAction", "rosNode")  # every _CODE_HEADER_RE match holds one
+
 # A simple action's header as the grammar's SA_LINE reads it, with its ':' (group 1).
 _ACTION_HEADER_RE = re.compile(
     r"[ \t\f]*simpleAction[ \t]+[A-Za-z_][A-Za-z0-9_]*[ \t]*\([ \t]*(?:[A-Za-z_][A-Za-z0-9_]*"
@@ -313,6 +315,8 @@ def skeleton(text: str, lines: list[Line], cut_actions: bool = False, lift_base:
     so lifted]}: the parser builds those actions itself."""
     first_of: dict[int, int] = {}
     cut: dict[int, tuple[int, int]] = {}
+    if not any(word in text for word in _CODE_HEADER_WORDS):  # no code block anywhere (a task file)
+        return text, first_of, cut, {}
     spans: list[tuple[int, int, int]] = []  # (start, end, kind): 0 blank, 1 cut mark, 2 header of a lifted action
     lifted: dict[int, list[int]] = {}
     lift = cut_actions and lift_base is not None

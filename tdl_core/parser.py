@@ -22,7 +22,7 @@ from lark.exceptions import LarkError, UnexpectedCharacters, UnexpectedEOF, Unex
 from . import layout
 from .diagnostics import Diagnostic, diag
 from .model import (ActionRef, CodeBlock, CompositeTask, Document, Parameter, PublishedTopic, Robot,
-                    RosNode, SimpleAction, Task)
+                    RosNode, SimpleAction, Task, _LazyRanges)
 from .text import LineIndex, Position, Range, indent_width, leading_whitespace
 
 START_SYMBOLS = ["start", "robot_head_line", "robot_member", "published_head_line", "topic",
@@ -349,7 +349,8 @@ class _Builder:
         first = True
         file = self.file
         new = tuple.__new__
-        ref_end = None
+        ref_end = (0, 0)
+        seen: dict[str, tuple] = {}  # line text -> what its match gave (task headers and references)
         while i < n:
             ln = lines[i]
             if ln.blank:
@@ -367,40 +368,51 @@ class _Builder:
                 continue
             tasks: list[Task] = []
             w1 = w2 = None
-            task_head = task_line = None
+            task_head = task_at = None
             refs: list[ActionRef] = []
             last = i
-            for k in range(i + 1, j):
-                ln2 = lines[k]
-                if ln2.blank:
+            for k, start, end, indent, blank, _ in lines[i + 1:j]:
+                if blank:
                     continue
-                indent = ln2.indent
                 if w1 is None:
                     w1 = indent
+                # A line's match depends on its text alone (the patterns look nowhere else): each text
+                # is matched once per document (a task file repeats its task headers and many references).
                 if indent == w1:
-                    m = task_re.match(text, ln2.start, ln2.end)
-                    if m is None or (task_head is not None and not refs):
+                    seg = text[start:end]
+                    head_at = seen.get(seg)
+                    if head_at is None:
+                        m = task_re.match(text, start, end)
+                        if m is None:
+                            break
+                        head_at = seen[seg] = _task_head(m, start)
+                    if task_head is not None and not refs:
                         break
                     if task_head is not None:
-                        tasks.append(_scanned_task(task_head, task_line, refs, ref_end))
-                    task_head, task_line, refs, w2 = m, ln2, [], None
+                        tasks.append(_scanned_task(task_head, task_at, refs, new(Position, ref_end)))
+                    task_head, task_at, refs, w2 = head_at, k, [], None
                 elif task_head is not None and indent > w1 and (w2 is None or indent == w2):
-                    m = ref_re.match(text, ln2.start, ln2.end)
-                    if m is None:
-                        break
+                    seg = text[start:end]
+                    hit = seen.get(seg)
+                    if hit is None:
+                        m = ref_re.match(text, start, end)
+                        if m is None:
+                            break
+                        hit = seen[seg] = (m.group(1), m.start(1) - start)
+                    value, col = hit
                     w2 = indent
-                    refs.append(_ref_at(m.group(1), k, m.start(1) - ln2.start))
-                    ref_end = new(Position, (k, m.end(1) - ln2.start))  # (the reference's range is made when read)
+                    refs.append(_ref_at(value, k, col))
+                    ref_end = (k, col + len(value))  # (where the reference ends: its own range is made when read)
                 else:
                     break
                 last = k
             else:
                 if task_head is not None and refs:
-                    task = _scanned_task(task_head, task_line, refs, ref_end)
-                    tasks.append(task)
-                    name, name_range, params = _scanned_head(head, ln)
-                    start = new(Position, (ln.number, head.start(1) - ln.start))
-                    found.append((i, last, CompositeTask(name, file, new(Range, (start, ref_end)),
+                    end_pos = new(Position, ref_end)
+                    tasks.append(_scanned_task(task_head, task_at, refs, end_pos))
+                    name, name_range, params = _scanned_head(head, ln.number, ln.start)
+                    start_pos = new(Position, (ln.number, head.start(1) - ln.start))
+                    found.append((i, last, CompositeTask(name, file, new(Range, (start_pos, end_pos)),
                                                          name_range, params, tuple(tasks))))
             i = j
         return found
@@ -918,12 +930,11 @@ def _line_patterns() -> tuple[re.Pattern, re.Pattern, re.Pattern]:
     return _LINE_PATTERNS
 
 
-def _scanned_head(m: re.Match, line: layout.Line) -> tuple[str, Range, tuple[Parameter, ...]]:
-    """Name, name range and parameters of a COMPOSITE_LINE or TASK_LINE matched in group 1 of `m`
-    (what `_unfold` makes of the token)."""
+def _scanned_head(m: re.Match, number: int, line_start: int) -> tuple[str, Range, tuple[Parameter, ...]]:
+    """Name, name range and parameters of a COMPOSITE_LINE or TASK_LINE matched in group 1 of `m` on
+    line `number`, which starts at offset `line_start` (what `_unfold` makes of the token)."""
     h = _HEAD_LINE.match(m.group(1))
-    number = line.number
-    col = m.start(1) - line.start
+    col = m.start(1) - line_start
     new, P, R = tuple.__new__, Position, Range
     name_range = new(R, (new(P, (number, col + h.start(2))), new(P, (number, col + h.end(2)))))
     if h.end(3) == h.start(3):
@@ -934,12 +945,21 @@ def _scanned_head(m: re.Match, line: layout.Line) -> tuple[str, Range, tuple[Par
     return h.group(2), name_range, params
 
 
-def _scanned_task(head: re.Match, line: layout.Line, refs: list[ActionRef], end: Position) -> Task:
-    """The Task of a TASK_LINE matched in group 1 of `head`, its references, and where the last ends."""
-    name, name_range, _ = _scanned_head(head, line)
-    start = tuple.__new__(Position, (line.number, head.start(1) - line.start))
-    return Task(name, tuple.__new__(Range, (start, end)), name_range, tuple(refs))
+def _task_head(m: re.Match, line_start: int) -> tuple:
+    """What `_scanned_task` needs of a TASK_LINE matched in group 1 of `m` on a line starting at offset
+    `line_start`: (name, its columns, the token's column), all relative to the line."""
+    h = _HEAD_LINE.match(m.group(1))
+    col = m.start(1) - line_start
+    return h.group(2), col + h.start(2), col + h.end(2), col
 
+
+def _scanned_task(head: tuple, number: int, refs: list[ActionRef], end: Position) -> Task:
+    """The Task of a TASK_LINE on line `number` (`_task_head` of it), its references, and where the
+    last ends (what `_unfold` and `_task` make of the token)."""
+    new, P, R = tuple.__new__, Position, Range
+    name, a, b, col = head
+    name_range = new(R, (new(P, (number, a)), new(P, (number, b))))
+    return Task(name, new(R, (new(P, (number, col)), end)), name_range, tuple(refs))
 
 _SA_HEAD = re.compile(r"[ \t\f]*(simpleAction[ \t]+([A-Za-z_][A-Za-z0-9_]*)[ \t]*\(([^)]*)\))")  # _HEAD_LINE's groups
 
@@ -985,8 +1005,34 @@ def _spaces(m: re.Match) -> str:
 def _ref_at(value: str, line: int, col: int) -> ActionRef:
     """The ActionRef of the text `value` of a REF_LINE token starting at (`line`, `col`) in the document
     (`_Builder._ref_line`; `_Builder._scan_composites` reads well-formed task lines without lark): what
-    `_ref_at_pieces` makes of it. Its name and values are read here, from its tokens but for spaces
-    (one findall); its ranges when first read (`model._LazyRanges`, `_ref_ranges`)."""
+    `_ref_at_pieces` makes of it. Its name and values come from `_ref_values`; its ranges are made when
+    first read (`model._LazyRanges`, `_ref_ranges`)."""
+    values = _ref_values(value)
+    if values is None:  # (not a REF_LINE token's text)
+        return _ref_at_pieces(value, line, col)
+    ref = _new_object(ActionRef)
+    _SET_NAME(ref, values[0])
+    _SET_ID(ref, values[1])
+    _SET_SYNC(ref, values[2])
+    _SET_AFTER(ref, values[3])
+    _SET_ARGS(ref, values[4])
+    _SET_POSITIONAL(ref, values[5])
+    _SET_LAZY(ref, (_ref_ranges, (value, line, col)))
+    return ref
+
+
+# The slots' own setters (what object.__setattr__ finds by name, without the search): a frozen
+# dataclass's fields are set so by its own __init__ too.
+_SET_NAME, _SET_ID, _SET_SYNC, _SET_AFTER, _SET_ARGS, _SET_POSITIONAL = (
+    ActionRef.__dict__[key].__set__ for key in ("name", "id", "sync", "after", "args", "positional"))
+_SET_LAZY = _LazyRanges.__dict__["_lazy"].__set__
+
+
+@lru_cache(maxsize=4096)
+def _ref_values(value: str) -> tuple | None:
+    """(name, id, sync, after, args, positional) of the text of a REF_LINE token, from its tokens but
+    for spaces (one findall); None if it is not one. Cached by text: task files repeat their lines,
+    and a keystroke re-reads the unchanged ones."""
     tokens = _REF_VALUE_TOKEN.findall(value)
     id_ = sync = None
     after: list[str] = []
@@ -1032,20 +1078,12 @@ def _ref_at(value: str, line: int, col: int) -> ActionRef:
                 mode = 4
             else:
                 positional.append(t)
-    if mode or len(tokens) < 4 or tokens[1] != "(" or tokens[-2] != ")" or tokens[-1] != ":":  # (not a REF_LINE)
-        return _ref_at_pieces(value, line, col)
-    ref = _new_object(ActionRef)
-    _set(ref, "name", tokens[0])
-    _set(ref, "id", id_)
-    _set(ref, "sync", sync)
-    _set(ref, "after", tuple(after))
-    _set(ref, "args", tuple(args))
-    _set(ref, "positional", tuple(positional))
-    _set(ref, "_lazy", (_ref_ranges, (value, line, col)))
-    return ref
+    if mode or len(tokens) < 4 or tokens[1] != "(" or tokens[-2] != ")" or tokens[-1] != ":":
+        return None
+    return tokens[0], id_, sync, tuple(after), tuple(args), tuple(positional)
 
 
-_new_object, _set = object.__new__, object.__setattr__
+_new_object = object.__new__
 
 
 def _ref_ranges(value: str, line: int, col: int) -> tuple:
