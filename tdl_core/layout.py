@@ -170,14 +170,40 @@ def _similarity(a: str, b: str) -> float:
 
 
 def split_lines(text: str) -> list[Line]:
+    return _split_lines(text, "\r" in text)
+
+
+def _split_lines(text: str, crs: bool) -> list[Line]:
+    """`split_lines`; `crs`: whether the text holds a CR (True is right for any text, False the
+    shortcut for one without: tests/core/test_scanned_tasks.py compares them)."""
     lines = []
     append = lines.append
     offset = 0
     first_indent = None  # a top-level line is never more indented than the first non-blank line
     new = tuple.__new__  # a Line without the Python-level __new__ of a named tuple
-    crs = "\r" in text
     plain = "\t" not in text and "\f" not in text  # then the indentation's width is its length
     widths: dict[str, int] = {}  # the width of each indentation met (a file has a few)
+    if not crs:  # the loop below without what only a CR needs
+        for number, body in enumerate(text.split("\n")):
+            stripped = body.lstrip(" \t\f")
+            size = len(body)
+            lead = size - len(stripped)
+            if lead and not plain:
+                ws = body[:lead]
+                indent = widths.get(ws)
+                if indent is None:
+                    indent = widths[ws] = lead - ws.count("\f") if "\t" not in ws else indent_width(ws)
+            else:
+                indent = lead
+            if not stripped or stripped[0] == "#":
+                append(new(Line, (number, offset, offset + size, indent, True, True)))
+            else:
+                if first_indent is None:
+                    first_indent = indent
+                item = indent > first_indent or _could_start_item(stripped.rstrip(" \t\f\r"))
+                append(new(Line, (number, offset, offset + size, indent, False, item)))
+            offset += size + 1
+        return lines
     for number, raw in enumerate(text.split("\n")):
         body = raw[:-1] if crs and raw.endswith("\r") else raw
         stripped = body.lstrip(" \t\f")

@@ -255,7 +255,6 @@ class _Builder:
     def __init__(self, file: str, text: str) -> None:
         self.file = file
         self.source = text  # the document as written: the model's text and code blocks come from it
-        self.index = LineIndex(text)
         # What the parser reads (same length, offsets and line breaks as `source`): for the first,
         # whole-file attempt the text with the inside of long code blocks blanked (`layout.skeleton`);
         # when that fails, the text itself again, later with stray lines blanked.
@@ -264,10 +263,16 @@ class _Builder:
         self._first_code: dict[int, int] = {}  # last line -> first line of the blocks layout.skeleton cut
         self._cut: dict[int, tuple[int, int]] = {}  # header line -> code lines of the actions it cut whole
         self._lifted: dict[int, list[int]] = {}  # robot header line -> header lines of the actions it lifted out
-        self.base = 0
+        self._base = self._base_line = 0  # (the `base` setter's, without building the index)
         self._attempts: dict[tuple[str, str, int], tuple] = {}  # see `_attempt`
 
     # ----- positions
+    @functools.cached_property
+    def index(self) -> LineIndex:
+        """Offsets to positions in the document (made when first needed: a task file read by
+        `_scan_composites` makes its positions from its lines)."""
+        return LineIndex(self.source)
+
     @property
     def base(self) -> int:
         """Offset in the document of the fragment being parsed (fragments start at a line start)."""
@@ -345,26 +350,22 @@ class _Builder:
         comp_re, task_re, ref_re = _line_patterns()
         found: list[tuple[int, int, CompositeTask]] = []
         n = len(lines)
-        i = 0
         first = True
         file = self.file
         new = tuple.__new__
         ref_end = (0, 0)
         seen: dict[str, tuple] = {}  # line text -> what its match gave (task headers and references)
-        while i < n:
+        # the top-level lines: each block runs from one to the line before the next
+        tops = [number for number, _, _, indent, blank, _ in lines if not blank and indent <= base]
+        tops.append(n)
+        for t in range(len(tops) - 1):
+            i, j = tops[t], tops[t + 1]
             ln = lines[i]
-            if ln.blank:
-                i += 1
-                continue
             if ln.indent != base or not (first or ln.item):
                 return None
             first = False
-            j = i + 1
-            while j < n and (lines[j].blank or lines[j].indent > base):
-                j += 1
             head = comp_re.match(text, ln.start, ln.end)
             if head is None:
-                i = j
                 continue
             tasks: list[Task] = []
             w1 = w2 = None
@@ -398,10 +399,22 @@ class _Builder:
                         m = ref_re.match(text, start, end)
                         if m is None:
                             break
-                        hit = seen[seg] = (m.group(1), m.start(1) - start)
-                    value, col = hit
+                        value = m.group(1)
+                        hit = seen[seg] = (value, m.start(1) - start, _ref_values(value))
+                    value, col, values = hit
                     w2 = indent
-                    refs.append(_ref_at(value, k, col))
+                    if values is None:  # (not expected of a REF_LINE token's text)
+                        refs.append(_ref_at_pieces(value, k, col))
+                    else:  # _ref_at, inline
+                        ref = _new_object(ActionRef)
+                        _SET_NAME(ref, values[0])
+                        _SET_ID(ref, values[1])
+                        _SET_SYNC(ref, values[2])
+                        _SET_AFTER(ref, values[3])
+                        _SET_ARGS(ref, values[4])
+                        _SET_POSITIONAL(ref, values[5])
+                        _SET_LAZY(ref, (_ref_ranges, (value, k, col)))
+                        refs.append(ref)
                     ref_end = (k, col + len(value))  # (where the reference ends: its own range is made when read)
                 else:
                     break
@@ -414,7 +427,6 @@ class _Builder:
                     start_pos = new(Position, (ln.number, head.start(1) - ln.start))
                     found.append((i, last, CompositeTask(name, file, new(Range, (start_pos, end_pos)),
                                                          name_range, params, tuple(tasks))))
-            i = j
         return found
 
     def _blank_stray_lines(self, base: int) -> None:

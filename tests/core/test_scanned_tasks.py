@@ -244,3 +244,16 @@ def test_a_lazy_reference_has_no_other_attributes():
     assert not hasattr(ref, "nothing") and not hasattr(ref, "_LAZY_nothing")
     assert ref.range.end.column == 4 + len('go(lat, "a", id="x"):')
     assert not hasattr(ref, "nothing")
+
+
+LINE_PIECES = st.sampled_from(["robot r:", "  x", "\tsimpleAction a():", "#c", "", " ", "\f  y", "compositeTask c():",
+                               "    task t():", "\t\t", "robt q:", "a b:", "z", "  \v", "\x1c", " \t # c", "é:"])
+
+
+@SETTINGS
+@given(lines=st.lists(LINE_PIECES, max_size=10))
+def test_split_lines_shortcut_without_a_cr_is_the_general_loop(lines):
+    from tdl_core import layout
+
+    text = "\n".join(lines)
+    assert layout.split_lines(text) == layout._split_lines(text, True)
