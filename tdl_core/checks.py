@@ -588,6 +588,21 @@ def _check_cycles(ct: CompositeTask) -> list[Diagnostic]:
     """TDL106: the `after` edges, each task's sequence, and sync groups (merged nodes) form a cycle."""
     pairs = list(ct.refs())
     refs = [ref for _, ref in pairs]
+    by_id = {r.id: i for i, r in enumerate(refs) if r.id is not None}
+    # The usual composite task, answered at once: no sync group of two, and every `after` names an
+    # earlier reference; then every edge (each task's sequence, each after) runs forward in source
+    # order, and there is no cycle for the search below to find.
+    syncs = [r.sync for r in refs if r.sync is not None]
+    if len(syncs) == len(set(syncs)) and all(by_id[a] < i for i, r in enumerate(refs) for a in r.after if a in by_id):
+        return []
+    return _cycle_search(ct)
+
+
+def _cycle_search(ct: CompositeTask) -> list[Diagnostic]:
+    """`_check_cycles` without its quick answer (the tests compare the two)."""
+    pairs = list(ct.refs())
+    refs = [ref for _, ref in pairs]
+    by_id = {r.id: i for i, r in enumerate(refs) if r.id is not None}
     task_of = {id(ref): task.name for task, ref in pairs}
     index = {id(r): i for i, r in enumerate(refs)}
     parent = list(range(len(refs)))
@@ -605,7 +620,6 @@ def _check_cycles(ct: CompositeTask) -> list[Diagnostic]:
                 parent[find(i)] = find(by_sync[r.sync])
             else:
                 by_sync[r.sync] = i
-    by_id = {r.id: i for i, r in enumerate(refs) if r.id is not None}
     edges: dict[int, set[int]] = defaultdict(set)
     for task in ct.tasks:
         for a, b in zip(task.actions, task.actions[1:]):

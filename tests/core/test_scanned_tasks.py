@@ -257,3 +257,32 @@ def test_split_lines_shortcut_without_a_cr_is_the_general_loop(lines):
 
     text = "\n".join(lines)
     assert layout.split_lines(text) == layout._split_lines(text, True)
+
+
+@st.composite
+def composite_with_dependencies(draw) -> str:
+    ids = [f"x{i}" for i in range(5)]
+    out = ["compositeTask c():"]
+    for t in range(draw(st.integers(1, 3))):
+        out.append(f"    task t{t}():")
+        for _ in range(draw(st.integers(1, 3))):
+            opts = []
+            if draw(st.booleans()):
+                opts.append(f'id="{draw(st.sampled_from(ids))}"')
+            if draw(st.integers(0, 3)) == 0:
+                opts.append(f"sync({draw(st.integers(1, 2))})")
+            for _ in range(draw(st.integers(0, 2))):
+                opts.append(f'after("{draw(st.sampled_from(ids))}")')
+            out.append(f"        a({', '.join(opts)}):")
+    return "\n".join(out) + "\n"
+
+
+@SETTINGS
+@given(text=composite_with_dependencies())
+def test_the_quick_acyclic_answer_is_the_search(text):
+    """checks._check_cycles answers the usual composite task (every edge forward) without its search:
+    the same diagnostics as the search on random ids, syncs and afters (cycles among them)."""
+    from tdl_core import checks
+
+    (ct,) = parse_document("t.tdl", text).composite_tasks
+    assert checks._check_cycles(ct) == checks._cycle_search(ct)
