@@ -822,19 +822,21 @@ class _Builder:
         """The simple action whose header is line `h`, lifted out of lark's text by layout.skeleton:
         what the SA_SKIP branch of `_robot_from_parts` builds from the same header (the line matched
         layout's _ACTION_HEADER_RE, as SA_SKIP's does)."""
-        ln = self.lines[h]
-        text = self.text
+        lines, text = self.lines, self.text
+        ln = lines[h]
         m = _SA_HEAD.match(text, ln.start, ln.end)
         at = ln.start
-        name_range = Range(Position(h, m.start(2) - at), Position(h, m.end(2) - at))
-        params = tuple(Parameter(p.group(), Range(Position(h, p.start() - at), Position(h, p.end() - at)))
-                       for p in _PARAM_NAME.finditer(text, m.start(3), m.end(3))) if m.end(3) > m.start(3) else ()
-        start = Position(h, m.start(1) - at)
-        header = Range(start, Position(h, text.find(":", m.end(1)) + 1 - at))
+        new, P, R = tuple.__new__, Position, Range
+        name_range = new(R, (new(P, (h, m.start(2) - at)), new(P, (h, m.end(2) - at))))
+        params = tuple([Parameter(p.group(), new(R, (new(P, (h, p.start() - at)), new(P, (h, p.end() - at)))))
+                        for p in _PARAM_NAME.finditer(text, m.start(3), m.end(3))]) if m.end(3) > m.start(3) else ()
+        start = new(P, (h, m.start(1) - at))
+        header = new(R, (start, new(P, (h, text.find(":", m.end(1)) + 1 - at))))
         first, last = self._cut[h]
         code = self._code_lines(first, last, "python")
-        end = Position(last, len(self.index.line_text(last).rstrip(" \t\f\r")))
-        return SimpleAction(m.group(2), params, code, Range(start, end), name_range, header, robot)
+        tail = lines[last]  # (the line's text is index.line_text's: Line.end is before any CR)
+        end = new(P, (last, len(text[tail.start:tail.end].rstrip(" \t\f\r"))))
+        return SimpleAction(m.group(2), params, code, new(R, (start, end)), name_range, header, robot)
 
     def _topic(self, t: Tree) -> PublishedTopic:
         name_tok, topic_tok = t.children
@@ -854,13 +856,15 @@ class _Builder:
         return self._code_lines(first, last, language)
 
     def _code_lines(self, first: int, last: int, language: str) -> CodeBlock:
-        starts = self.index.line_starts
-        start = starts[first]
-        end = self.index.line_end(last)
+        # (self.lines' offsets are the line index's: Line.end is where LineIndex.line_end ends a line)
+        start = self.lines[first].start
+        tail = self.lines[last]
+        end = tail.end
         raw = self.text[start:end]  # the source, less any stray line blanked by the recovery
         dedented, stripped = dedent(raw)
         # (the range of offsets start..end: line starts are distinct, so no search is needed)
-        rng = Range(Position(first, 0), Position(last, end - starts[last]))
+        new = tuple.__new__
+        rng = new(Range, (new(Position, (first, 0)), new(Position, (last, end - tail.start))))
         return CodeBlock(language, raw, dedented, rng, first, stripped)
 
     def _composite(self, item: Tree) -> CompositeTask:
