@@ -497,13 +497,15 @@ class _Linted:
     robot object (an unchanged robot is the same object in the next version: the incremental parser
     reuses it) and of each block by its text (a block that moved is shifted, not linted again)."""
 
-    __slots__ = ("doc", "out", "robots", "blocks", "pending", "resume", "edits")
+    __slots__ = ("doc", "out", "robots", "blocks", "pending", "resume", "edits", "partial")
 
-    def __init__(self, doc, out, robots, blocks, pending, resume=(0, 0), edits=0) -> None:
+    def __init__(self, doc, out, robots, blocks, pending, resume=(0, 0), edits=0, partial=None) -> None:
         self.doc, self.out, self.robots, self.blocks, self.pending = doc, out, robots, blocks, pending
         # when pending: (the first robot not linted whole, the length of `out` before its warnings)
         self.resume = resume
         self.edits = edits  # versions made by `_lint_edit` since the last whole pass
+        # id -> (robot, its warnings so far) of the robots not linted whole (their part of `out`)
+        self.partial = partial if partial is not None else {}
 
 
 _LINTED: dict[str, _Linted] = {}  # file -> its last lint
@@ -511,7 +513,8 @@ _LINTED: dict[str, _Linted] = {}  # file -> its last lint
 # block each time): the blocks left are linted by the next calls (`lint_pending`; the server publishes
 # again until none is left), so that opening a 5 MB file does not wait for 70k pyflakes runs.
 LINT_BUDGETED_BLOCKS = 300
-LINT_BUDGET_S = 0.1  # (a keystroke's publish, when rounds are still going on, waits for one of these)
+LINT_BUDGET_S = 0.05  # (a keystroke that arrives during a round waits for its end; an edit itself lints only
+# the robots it changed: `_lint_edit`)
 
 
 def _python_blocks(robot: Robot):
@@ -543,7 +546,7 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
     cached = _LINTED.get(doc.file)
     if cached is not None and cached.doc is doc and not cached.pending:
         return cached.out
-    if cached is not None and not cached.pending:
+    if cached is not None:
         out = _lint_edit(doc, cached)
         if out is not None:
             return out
@@ -557,12 +560,13 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
     linted = 0
     pending = False
     out: list[Diagnostic] = []
+    partial: dict[int, tuple[Robot, list[Diagnostic]]] = {}
     start = 0
     if cached is not None and cached.doc is doc:
         # The next round of the same document: the robots before the first one left are done (their
         # warnings are the start of `out`); the dicts go on (each robot and block is the same again).
         start, done = cached.resume
-        robots, blocks, out = old_robots, old_blocks, cached.out[:done]
+        robots, blocks, out, partial = old_robots, old_blocks, cached.out[:done], cached.partial
     resume = None
     for at, robot in enumerate(doc.robots[start:] if start else doc.robots, start):
         hit = old_robots.get(id(robot))
@@ -597,12 +601,15 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
             mine.extend(diags)
         if complete:
             robots[id(robot)] = (robot, mine, keys)
-        elif resume is None:
-            resume = (at, len(out))
+            partial.pop(id(robot), None)
+        else:
+            partial[id(robot)] = (robot, mine)
+            if resume is None:
+                resume = (at, len(out))
         out.extend(mine)
     if len(_LINTED) > 64:
         _LINTED.clear()
-    _LINTED[doc.file] = _Linted(doc, out, robots, blocks, pending, resume or (0, 0))
+    _LINTED[doc.file] = _Linted(doc, out, robots, blocks, pending, resume or (0, 0), 0, partial)
     return out
 
 
@@ -612,11 +619,11 @@ LINT_EDITS_MAX = 200
 
 
 def _lint_edit(doc: Document, cached: _Linted) -> list[Diagnostic] | None:
-    """`lint_document` of a new version of a completely linted document when only a few robots differ
-    (the same objects at the start and at the end: a keystroke): those robots are linted, the others'
-    warnings are the previous version's parts of `out` (the robots' warnings follow one another in
-    robot order). The same result as the whole pass, without reading every robot. None when it does
-    not apply."""
+    """`lint_document` of a new version of a linted document when only a few robots differ (the same
+    objects at the start and at the end: a keystroke): those robots are linted, the others' warnings
+    are the previous version's parts of `out` (the robots' warnings follow one another in robot
+    order). The same result as the whole pass, without reading every robot; a lint still pending
+    goes on where it was (the robots linted here are done). None when it does not apply."""
     old, new = cached.doc.robots, doc.robots
     if cached.edits >= LINT_EDITS_MAX or cached.doc.file != doc.file:
         return None
@@ -630,19 +637,29 @@ def _lint_edit(doc: Document, cached: _Linted) -> list[Diagnostic] | None:
     gone, came = old[i:len(old) - j], new[i:len(new) - j]
     if len(gone) > 16 or len(came) > 16:
         return None
-    robots, blocks = cached.robots, cached.blocks
+    robots, blocks, partial = cached.robots, cached.blocks, cached.partial
+
+    def count(r: Robot) -> int:  # how many of `out` are the robot's
+        hit = robots.get(id(r))
+        if hit is None or hit[0] is not r:
+            hit = partial[id(r)]
+            if hit[0] is not r:
+                raise KeyError(id(r))
+        return len(hit[1])
+
     try:
         if i <= j:
-            a = sum(len(robots[id(r)][1]) for r in old[:i])
-            b = a + sum(len(robots[id(r)][1]) for r in gone)
+            a = sum(count(r) for r in old[:i])
+            b = a + sum(count(r) for r in gone)
         else:
-            b = len(cached.out) - sum(len(robots[id(r)][1]) for r in old[len(old) - j:])
-            a = b - sum(len(robots[id(r)][1]) for r in gone)
-    except KeyError:  # (a robot not linted: cannot happen when nothing is pending)
+            b = len(cached.out) - sum(count(r) for r in old[len(old) - j:])
+            a = b - sum(count(r) for r in gone)
+    except KeyError:  # (a robot the last pass did not reach: cannot happen)
         return None
     mid: list[Diagnostic] = []
     for r in gone:
         robots.pop(id(r), None)
+        partial.pop(id(r), None)
     for robot in came:
         mine: list[Diagnostic] = []
         keys: list[tuple] = []
@@ -664,7 +681,16 @@ def _lint_edit(doc: Document, cached: _Linted) -> list[Diagnostic] | None:
         robots[id(robot)] = (robot, mine, keys)
         mid.extend(mine)
     out = cached.out[:a] + mid + cached.out[b:]
-    _LINTED[doc.file] = _Linted(doc, out, robots, blocks, False, (0, 0), cached.edits + 1)
+    resume = (0, 0)
+    if cached.pending:  # the first robot not linted whole, in the new version
+        r, done = cached.resume
+        if r >= i + len(gone):  # after the robots that differ
+            resume = (r + len(came) - len(gone), done + len(mid) - (b - a))
+        elif r < i:
+            resume = (r, done)
+        else:  # one of them: (those linted here are done) from the first of them on
+            resume = (i, a)
+    _LINTED[doc.file] = _Linted(doc, out, robots, blocks, cached.pending, resume, cached.edits + 1, partial)
     return out
 
 

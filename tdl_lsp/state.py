@@ -56,18 +56,28 @@ class Lines:
     the client offered another). ASCII lines (the usual case) convert for free."""
 
     def __init__(self, text: str, encoding: str = "utf-16") -> None:
-        self.index = LineIndex(text)
+        self.text = text
         self.encoding = encoding
         self.ascii = text.isascii()  # then every column is its own UTF-16 (and UTF-8) column
+        self._index: LineIndex | None = None
+
+    @property
+    def index(self) -> LineIndex:
+        """The text's LineIndex, made on first use (converting to the client's columns in an ASCII
+        text needs none: a keystroke's publish in a 5 MB document does not make one)."""
+        if self._index is None:
+            self._index = LineIndex(self.text)
+        return self._index
 
     def _line(self, n: int) -> str:
         return self.index.line_text(n)
 
     def to_lsp(self, pos: Position) -> lsp.Position:
-        line = self._line(pos.line)
         col = pos.column
-        if not line.isascii() and self.encoding != "utf-32":
-            col = sum(_units(ch, self.encoding) for ch in line[:col])
+        if not self.ascii:
+            line = self._line(pos.line)
+            if not line.isascii() and self.encoding != "utf-32":
+                col = sum(_units(ch, self.encoding) for ch in line[:col])
         return lsp.Position(line=pos.line, character=col)
 
     def range_to_lsp(self, rng: Range) -> lsp.Range:

@@ -1,0 +1,182 @@
+"""The shortcuts a keystroke in a 5 MB document takes (issue 13) give what the whole computation gives."""
+
+from __future__ import annotations
+
+import json
+import random
+
+import pytest
+from lsprotocol import types as lsp
+
+from tdl_core import Workspace
+from tdl_core.diagnostics import Diagnostic, Severity, sort_key, sorted_diagnostics
+from tdl_core.incremental import IncrementalParser
+from tdl_core.text import Position, Range
+from tdl_lsp import python_code
+from tdl_lsp.server import TdlServer
+from tdl_lsp.state import ServerState, _lint_key, _merged
+
+
+def _diagnostic(rnd: random.Random) -> Diagnostic:
+    a = Position(rnd.randint(0, 5), rnd.randint(0, 3))
+    b = Position(a.line + rnd.randint(0, 1), rnd.randint(0, 3))
+    return Diagnostic(rnd.choice(["TDL001", "TDL204", "TDL101"]), rnd.choice(list(Severity)), rnd.choice("abc"),
+                      rnd.choice(["f", "f", "g"]), Range(a, b))
+
+
+def _same(a: list, b: list) -> bool:
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b))
+
+
+def test_sorted_diagnostics_and_the_lint_merge_are_the_plain_sorts():
+    rnd = random.Random(1)
+    for _ in range(1500):
+        ds = [_diagnostic(rnd) for _ in range(rnd.randint(0, 30))]
+        base = sorted(ds, key=sort_key)
+        assert _same(sorted_diagnostics(ds), base)  # the same objects in the same order, ties included
+        mine = [d for d in base if d.file == "f"]
+        extra = [_diagnostic(rnd) for _ in range(rnd.randint(1, 5))]
+        assert _same(_merged(mine, extra), sorted(mine + extra, key=_lint_key))
+        assert _same(_merged(base, extra), sorted(base + extra, key=_lint_key))
+
+
+def _robot(rnd: random.Random, i: int) -> str:
+    body = rnd.choice(["import os\n        return y\n", "pass\n", "x = 1\n", f"return undefined_{i}\n"])
+    setup = "    setup:\n        import math\n" if rnd.random() < 0.3 else ""
+    return (f"robot r{i}:\n{setup}    simpleAction a{i % 3}(x):\n        {body}"
+            "    simpleAction b(q):\n        return q + math\n")
+
+
+def _edit(rnd: random.Random, blocks: list[str]) -> None:
+    k = rnd.randrange(len(blocks))
+    op = rnd.random()
+    if op < 0.6:
+        blocks[k] = blocks[k].replace("return", rnd.choice(["return", "return zz +", "import sys;return"]), 1)
+    elif op < 0.8:
+        blocks[k] = _robot(rnd, rnd.randint(0, 99))
+    elif op < 0.9:
+        blocks.insert(k, _robot(rnd, rnd.randint(0, 99)))
+    elif len(blocks) > 1:
+        del blocks[k]
+
+
+@pytest.mark.parametrize("budgeted", [False, True])
+def test_linting_an_edit_gives_what_the_whole_lint_gives(monkeypatch, budgeted):
+    """python_code._lint_edit (only the robots an edit changed), with the lint complete or still going
+    on a budget at a time, ends with the warnings of one unbudgeted lint of the last version."""
+    if budgeted:
+        monkeypatch.setattr(python_code, "LINT_BUDGETED_BLOCKS", 5)
+        monkeypatch.setattr(python_code, "LINT_BUDGET_S", 0.0)  # one block per call
+    rnd = random.Random(3)
+    uri = "file:///t.tdl"
+    edits = 0
+    for _ in range(20):
+        blocks = [_robot(rnd, i) for i in range(rnd.randint(3, 30))]
+        parser = IncrementalParser()
+        python_code._LINTED.clear()
+        doc = parser.parse(uri, "".join(blocks))
+        got = python_code.lint_document(doc)
+        for _ in range(12):
+            for _ in range(rnd.randint(0, 3) if budgeted else 0):
+                if python_code.lint_pending([uri]):
+                    python_code.lint_more(doc)
+            _edit(rnd, blocks)
+            doc = parser.parse(uri, "".join(blocks))
+            got = python_code.lint_document(doc)
+            edits += python_code._LINTED[uri].edits > 0
+        while python_code.lint_pending([uri]):
+            got = python_code.lint_document(doc)
+        python_code._LINTED.clear()
+        monkeypatch.setattr(python_code, "LINT_BUDGETED_BLOCKS", 10**9)
+        assert got == python_code.lint_document(doc)
+        if budgeted:
+            monkeypatch.setattr(python_code, "LINT_BUDGETED_BLOCKS", 5)
+    assert edits > 50  # the shortcut was taken
+
+
+def test_an_edited_workspace_index_is_a_fresh_one():
+    """_DocIndex.impls and _Index.robots_by_name updated for the robots an edit changed are those a
+    fresh Workspace builds (the same lists, in the same order)."""
+    rnd = random.Random(5)
+
+    def robot() -> str:
+        acts = "".join(f"    simpleAction {rnd.choice('abcd')}{rnd.randint(0, 3)}(x{'' if rnd.random() < .5 else ', y'}):\n"
+                       "        return x\n" for _ in range(rnd.randint(1, 3)))
+        return f"robot r{rnd.randint(0, 12)}:\n{acts}"
+
+    def view(ws: Workspace):
+        ix = ws._index
+        key = lambda r: (r.file, r.range.start.line)  # noqa: E731
+        return ({k: [(key(r), a.name, a.range.start.line) for r, a in v] for k, v in ix.impls.items() if v},
+                {k: [key(r) for r in v] for k, v in ix.robots_by_name.items()},
+                {k: sorted(v) for k, v in ix.capability.items()}, ix.action_names,
+                [(d.file, d.code, d.message, d.range) for d in ws.all_diagnostics()])
+
+    for _ in range(30):
+        files = {f"file:///f{k}.tdl": [robot() for _ in range(rnd.randint(1, 12))] for k in range(rnd.randint(1, 3))}
+        files["file:///t.tdl"] = ["compositeTask C():\n    task t():\n        a1(x):\n    task u():\n        b2(x, y):\n"]
+        ws = Workspace()
+        for f, bl in files.items():
+            ws.set_document(f, "".join(bl))
+        ws.all_diagnostics()
+        for _ in range(10):
+            f = rnd.choice([k for k in files if not k.endswith("t.tdl")])
+            bl = files[f]
+            k = rnd.randrange(len(bl))
+            op = rnd.random()
+            if op < 0.5:
+                bl[k] = bl[k].replace("return x", rnd.choice(["return x + 1", "return x"]), 1)
+            elif op < 0.8:
+                bl[k] = robot()
+            elif op < 0.9:
+                bl.insert(k, robot())
+            elif len(bl) > 1:
+                del bl[k]
+            ws.set_document(f, "".join(bl))
+            fresh = Workspace()
+            for g in files:
+                fresh.set_document(g, ws.document(g).text)
+            assert view(ws) == view(fresh)
+
+
+def test_the_publish_sends_what_pygls_sends():
+    ls = TdlServer()
+    sent = []
+
+    class Writer:
+        def write(self, data: bytes) -> None:
+            sent.append(data)
+
+    ls.protocol.set_writer(Writer())
+    rng = lsp.Range(start=lsp.Position(line=1, character=2), end=lsp.Position(line=1, character=5))
+    diags = [lsp.Diagnostic(range=rng, message='m "\u00e9" \\ ', severity=lsp.DiagnosticSeverity.Error, code="TDL001",
+                            source="tdl", data={"a": [1]}, tags=[lsp.DiagnosticTag.Unnecessary],
+                            related_information=[lsp.DiagnosticRelatedInformation(
+                                location=lsp.Location(uri="file:///x", range=rng), message="r")]),
+             lsp.Diagnostic(range=rng, message="plain", severity=lsp.DiagnosticSeverity.Hint, source="tdl")]
+    uri = 'file:///a%20"diagnostics": [].tdl'
+    for version in (None, 3):
+        for ds in ([], diags, diags):
+            ls.publish_diagnostics(uri, ds, version)
+            ls.text_document_publish_diagnostics(lsp.PublishDiagnosticsParams(uri=uri, diagnostics=ds, version=version))
+            (head_a, body_a), (head_b, body_b) = (m.split(b"\r\n\r\n", 1) for m in sent[-2:])
+            assert head_a == head_b
+            assert json.loads(body_a) == json.loads(body_b)
+
+
+def test_a_lint_round_that_finds_nothing_new_changes_nothing(monkeypatch):
+    monkeypatch.setattr(python_code, "LINT_BUDGETED_BLOCKS", 5)
+    monkeypatch.setattr(python_code, "LINT_BUDGET_S", 0.0)
+    python_code._LINTED.clear()
+    s = ServerState()
+    uri = "file:///tmp/quiet.tdl"
+    text = "".join(f"robot r{i}:\n    simpleAction a{i}(x):\n        return x\n" for i in range(20))
+    text += "robot loud:\n    simpleAction b(x):\n        return nowhere\n"
+    s.open.add(uri)
+    s.set_text(uri, text)
+    s.changed_diagnostics(force=[uri])
+    rounds = []
+    while python_code.lint_pending([uri]):
+        rounds.append(s.lint_more())
+    assert rounds[-1] is True and not any(rounds[:-1])  # only the round that linted `loud` found one
+    assert [d.code for d in s.changed_diagnostics()[uri]] == ["TDL204"]
