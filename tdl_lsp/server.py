@@ -24,6 +24,7 @@ from pygls.lsp.server import LanguageServer
 
 from . import features, framing, indexing, python_code
 from .state import ServerState, uri_to_path
+from .text_sync import use_fast_documents
 
 log = logging.getLogger("tdl_lsp")
 
@@ -121,8 +122,14 @@ class TdlServer(LanguageServer):
             # The documents just edited are always published (with their version), even when their
             # diagnostics did not change: the client learns they are current for that version, and
             # the columns of an unchanged diagnostic may still have moved in UTF-16 units.
-            for uri, diags in self.state.changed_diagnostics(force=dirty.keys()).items():
-                self.publish_diagnostics(uri, diags, dirty.get(uri))
+            collecting = gc.isenabled()
+            gc.disable()  # (as in changed_diagnostics: what the messages are made of lives on; settle collects)
+            try:
+                for uri, diags in self.state.changed_diagnostics(force=dirty.keys()).items():
+                    self.publish_diagnostics(uri, diags, dirty.get(uri))
+            finally:
+                if collecting:
+                    gc.enable()
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
         self.settle()
@@ -222,6 +229,7 @@ def initialize(ls: TdlServer, params: lsp.InitializeParams) -> None:
     if not roots and params.root_uri:
         roots = [params.root_uri]
     ls.state.roots = roots
+    use_fast_documents(ls.workspace)  # a keystroke in a 5 MB document is applied in place (tdl_lsp.text_sync)
 
 
 @server.feature("tdl/memory")

@@ -363,6 +363,18 @@ class ServerState:
     def changed_diagnostics(self, force=()) -> dict[str, list[lsp.Diagnostic]]:
         """Diagnostics of every file whose set differs from what was last published, and of the
         files in `force` in any case."""
+        # As for the parse (see `ws`): the checks and conversions allocate what the publish keeps, and
+        # with the model of a 5 MB document not frozen yet (its first publish), the collections they
+        # trigger traverse all of it (valid 5 MB document: 2.9 s, not 0.6). The publish's settle collects.
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            return self._changed_diagnostics(force)
+        finally:
+            if collecting:
+                gc.enable()
+
+    def _changed_diagnostics(self, force) -> dict[str, list[lsp.Diagnostic]]:
         out = {}
         all_diags = self._all_diagnostics()
         for uri, diags in all_diags.items():
