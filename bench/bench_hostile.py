@@ -84,13 +84,38 @@ def _cpu(pid: int) -> float:
 
 
 def lsp(kind: str, fraction: float, keystrokes: int) -> None:
+    import json
+
     from fuzz.lsp_raw import RawServer
+
+    class Server(RawServer):
+        """Each message's dict also holds when its bytes had arrived ("_arrived"), before this
+        client's json.loads (about 0.25 s for the 10.8 MB of 60k diagnostics: the client's cost)."""
+
+        def _read(self) -> None:
+            out = self.proc.stdout
+            while True:
+                length = None
+                while True:
+                    line = out.readline()
+                    if not line:
+                        self.messages.put(None)
+                        return
+                    if line == b"\r\n":
+                        break
+                    if line.lower().startswith(b"content-length:"):
+                        length = int(line.split(b":")[1])
+                body = out.read(length)
+                arrived = time.perf_counter()
+                msg = json.loads(body)
+                msg["_arrived"] = arrived
+                self.messages.put(msg)
 
     for label, f in (("baseline 1/10", fraction / 10), ("", fraction)):
         text = (hostile.valid_file(max(1, int(7_400 * f)), 10) if kind == "valid"
                 else hostile.error_in_every_robot(max(1, int(60_000 * f))))
         uri = "file:///tmp/tdl-bench-hostile.tdl"
-        s = RawServer()
+        s = Server()
         try:
             s.initialize()
 
@@ -109,22 +134,23 @@ def lsp(kind: str, fraction: float, keystrokes: int) -> None:
             open_wall, open_cpu = time.perf_counter() - t, _cpu(s.proc.pid) - c0
             time.sleep(1.0)  # let a large document's Python warnings finish (python_code.LINT_BUDGET_S)
             lines = text.count("\n")
-            walls, cpus = [], []
+            walls, cpus, arrivals = [], [], []
             for v in range(2, 2 + keystrokes):
                 line = min(lines - 2, 100 + (v * 997) % max(lines - 200, 1))
                 c0, t = _cpu(s.proc.pid), time.perf_counter()
                 s.notify("textDocument/didChange", {"textDocument": {"uri": uri, "version": v}, "contentChanges": [
                     {"range": {"start": {"line": line, "character": 8}, "end": {"line": line, "character": 8}},
                      "text": "z"}]})
-                published(v)
+                m2 = published(v)
                 walls.append((time.perf_counter() - t) * 1000)
+                arrivals.append((m2["_arrived"] - t) * 1000)
                 cpus.append((_cpu(s.proc.pid) - c0) * 1000)
                 time.sleep(0.05)
             hwm = int(open(f"/proc/{s.proc.pid}/status").read().split("VmHWM:")[1].split()[0]) // 1024
             print(f"  {kind:<6} {label or 'full':<14} {len(text) / 1e6:5.2f} MB  didOpen -> diagnostics "
                   f"{open_wall:6.2f} s wall ({open_cpu:5.2f} s CPU, {len(m['params']['diagnostics'])} diagnostics); "
-                  f"keystroke median {statistics.median(walls):6.0f} ms wall / {statistics.median(cpus):4.0f} ms CPU, "
-                  f"max {max(walls):6.0f} ms; peak RSS {hwm} MB")
+                  f"keystroke median {statistics.median(walls):6.0f} ms wall ({statistics.median(arrivals):4.0f} ms until "
+                  f"its bytes arrived) / {statistics.median(cpus):4.0f} ms CPU, max {max(walls):6.0f} ms; peak RSS {hwm} MB")
         finally:
             s.kill()
 
