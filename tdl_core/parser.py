@@ -956,9 +956,23 @@ def _scanned_head(m: re.Match, number: int, line_start: int) -> tuple[str, Range
     if h.end(3) == h.start(3):
         return h.group(2), name_range, ()
     c0 = col + h.start(3)
-    params = tuple([Parameter(p.group(), new(R, (new(P, (number, c0 + p.start())), new(P, (number, c0 + p.end())))))
-                    for p in _PARAM_NAME.finditer(h.group(3))])
-    return h.group(2), name_range, params
+    params = []
+    for name, a, b in _param_spans(h.group(3)):
+        param = _new_object(Parameter)  # (what Parameter(name, range) makes)
+        _SET_PARAM_NAME(param, name)
+        _SET_PARAM_RANGE(param, new(R, (new(P, (number, c0 + a)), new(P, (number, c0 + b)))))
+        params.append(param)
+    return h.group(2), name_range, tuple(params)
+
+
+@lru_cache(maxsize=1024)
+def _param_spans(text: str) -> tuple[tuple[str, int, int], ...]:
+    """The names in a header's parameter list, with their columns in it (composite tasks of a task
+    file often share one)."""
+    return tuple((p.group(), p.start(), p.end()) for p in _PARAM_NAME.finditer(text))
+
+
+_SET_PARAM_NAME, _SET_PARAM_RANGE = (Parameter.__dict__[key].__set__ for key in ("name", "range"))
 
 
 def _task_head(m: re.Match, line_start: int) -> tuple:
