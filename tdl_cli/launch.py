@@ -318,8 +318,11 @@ class Launcher:
                 time.sleep(0.05)
         for t in self.threads:
             t.join(timeout=1.0)
-        codes = [c.returncode for _, c in self.children]
-        bad = [c for c in codes if c not in (0, None, -signal.SIGINT, -signal.SIGTERM)]
+        bad = [(p, c) for p, c in self.children if c.returncode not in (0, None, -signal.SIGINT, -signal.SIGTERM)]
+        for p, c in bad:  # say which process made the exit status 1, and how it ended
+            what = p['robot'] if "loads" in p else f"{p['robot']}/{p['node']}"
+            how = f"signal {-c.returncode}" if c.returncode < 0 else f"status {c.returncode}"
+            self._say(f"[tdl launch] {what} (pid {c.pid}) ended with {how} when stopped")
         return 1 if bad else 0
 
 
