@@ -27,7 +27,6 @@ import threading
 import time
 import traceback
 
-from runtime.dds import use_tdl_discovery
 from runtime.support import lighten, make_executor
 
 
@@ -63,7 +62,6 @@ class Container:
         from rclpy.signals import SignalHandlerOptions
 
         self.rclpy = rclpy
-        use_tdl_discovery()
         rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
         self.executor = make_executor()  # as in a robot's own process
         self.plan = plan

@@ -18,6 +18,19 @@ from .incremental import IncrementalParser
 from .parser import normalize_line_breaks, parse_document
 
 
+def shared_ends(old, new) -> tuple[int, int]:
+    """(i, j): the first i and the last j elements of `old` and `new` are the same objects (they do
+    not overlap); what lies between them is what an edit changed."""
+    n = min(len(old), len(new))
+    i = 0
+    while i < n and old[i] is new[i]:
+        i += 1
+    j = 0
+    while j < n - i and old[len(old) - 1 - j] is new[len(new) - 1 - j]:
+        j += 1
+    return i, j
+
+
 def _same(a: tuple, b: tuple) -> bool:
     """Equal tuples of interned signatures: identity decides for each element."""
     return len(a) == len(b) and all(x is y for x, y in zip(a, b))
@@ -72,14 +85,7 @@ class _DocIndex:
         edit = self._edit
         if edit is not None and edit[0] is before:
             return edit[1], edit[2]
-        old, new = before.robots, self.robots
-        n = min(len(old), len(new))
-        i = 0
-        while i < n and old[i] is new[i]:
-            i += 1
-        j = 0
-        while j < n - i and old[len(old) - 1 - j] is new[len(new) - 1 - j]:
-            j += 1
+        i, j = shared_ends(before.robots, self.robots)
         self._edit = (before, i, j)
         return i, j
 

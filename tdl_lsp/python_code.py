@@ -33,6 +33,7 @@ from lsprotocol import types as lsp
 from tdl_core import CodeBlock, Diagnostic, Document, Range, Robot, Severity
 from tdl_core.checks import python_syntax_error
 from tdl_core.text import Position
+from tdl_core.workspace import shared_ends
 
 from .state import ServerState, path_to_uri
 
@@ -627,13 +628,7 @@ def _lint_edit(doc: Document, cached: _Linted) -> list[Diagnostic] | None:
     old, new = cached.doc.robots, doc.robots
     if cached.edits >= LINT_EDITS_MAX or cached.doc.file != doc.file:
         return None
-    n = min(len(old), len(new))
-    i = 0
-    while i < n and old[i] is new[i]:
-        i += 1
-    j = 0
-    while j < n - i and old[len(old) - 1 - j] is new[len(new) - 1 - j]:
-        j += 1
+    i, j = shared_ends(old, new)
     gone, came = old[i:len(old) - j], new[i:len(new) - j]
     if len(gone) > 16 or len(came) > 16:
         return None
