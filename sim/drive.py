@@ -28,14 +28,20 @@ def _approach(current: float, goal: float, step: float) -> float:
 def step(kind: Kind, current: tuple[float, float, float], command: tuple[float, float, float],
          dt: float) -> tuple[float, float, float]:
     """The body-frame velocity after `dt` seconds of driving towards `command`."""
-    gx, gy, gw = target(kind, *command)
+    return approach(kind, current, target(kind, *command), dt)
+
+
+def approach(kind: Kind, current: tuple[float, float, float], goal: tuple[float, float, float],
+             dt: float) -> tuple[float, float, float]:
+    """The body-frame velocity after `dt` seconds of accelerating towards `goal` (a `target`)."""
+    gx, gy, gw = goal
     cx, cy, cw = current
     dx, dy = gx - cx, gy - cy
     dist = math.hypot(dx, dy)
     limit = kind.max_accel * dt
-    if dist > limit:
-        dx, dy = dx * limit / dist, dy * limit / dist
-    return cx + dx, cy + dy, _approach(cw, gw, kind.max_turn_accel * dt)
+    if dist <= limit:  # reached: exactly the goal, so a drive at its target is seen to be there
+        return gx, gy, _approach(cw, gw, kind.max_turn_accel * dt)
+    return cx + dx * limit / dist, cy + dy * limit / dist, _approach(cw, gw, kind.max_turn_accel * dt)
 
 
 def to_world(vx: float, vy: float, yaw: float) -> tuple[float, float]:

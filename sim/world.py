@@ -45,6 +45,7 @@ class Body:
     uid: int
     velocity: tuple = (0.0, 0.0, 0.0)  # body frame: forward, left, turn
     command: tuple = (0.0, 0.0, 0.0)
+    goal: tuple = (0.0, 0.0, 0.0)  # what the drive can do of the command (drive.target)
     command_time: float = -math.inf
     trail: list = field(default_factory=list)
 
@@ -128,6 +129,7 @@ class World:
         b = self.bodies.get(name)
         if b is not None:
             b.command = (float(vx), float(vy), float(wz))
+            b.goal = drive.target(b.kind, *b.command)
             b.command_time = self.time
 
     def pose(self, name: str) -> tuple[float, float, float]:
@@ -140,20 +142,37 @@ class World:
         return x, y, vx, vy
 
     def step(self, seconds: float) -> None:
-        """Advance `seconds` of sim time (a whole number of physics steps)."""
+        """Advance `seconds` of sim time (a whole number of physics steps).
+
+        Per robot and physics step: its velocity moves towards what its command asks (drive model),
+        it is set upright if it tipped, and its base velocity is set in the world frame. This loop
+        is most of the cost of the physics (pybullet's own step is a third of it), so the engine's
+        functions are bound once, the yaw is read from the quaternion without a call, and a drive
+        already at its target is not recomputed.
+        """
         p = self.p
+        get_pose, get_velocity = p.getBasePositionAndOrientation, p.getBaseVelocity
+        set_velocity, step_simulation = p.resetBaseVelocity, p.stepSimulation
+        still = (0.0, 0.0, 0.0)
         for _ in range(max(1, round(seconds / PHYSICS_DT))):
             for b in self.bodies.values():
-                cmd = b.command if self.time - b.command_time <= CMD_TIMEOUT else (0.0, 0.0, 0.0)
-                b.velocity = drive.step(b.kind, b.velocity, cmd, PHYSICS_DT)
-                pos, orn = p.getBasePositionAndOrientation(b.uid)
-                roll, pitch, yaw = p.getEulerFromQuaternion(orn)
-                if abs(roll) > 0.05 or abs(pitch) > 0.05:  # primitives on flat ground stay upright
-                    p.resetBasePositionAndOrientation(b.uid, pos, p.getQuaternionFromEuler([0, 0, yaw]))
-                wx, wy = drive.to_world(b.velocity[0], b.velocity[1], yaw)
-                (_, _, vz), _ = p.getBaseVelocity(b.uid)
-                p.resetBaseVelocity(b.uid, [wx, wy, min(vz, 0.0)], [0, 0, b.velocity[2]])
-            p.stepSimulation()
+                goal = b.goal if self.time - b.command_time <= CMD_TIMEOUT else still
+                if goal != b.velocity:
+                    b.velocity = drive.approach(b.kind, b.velocity, goal, PHYSICS_DT)
+                pos, (qx, qy, qz, qw) = get_pose(b.uid)
+                if qx * qx + qy * qy >= 1e-4:  # tilted by more than 0.02 rad: check roll and pitch
+                    roll, pitch, yaw = p.getEulerFromQuaternion((qx, qy, qz, qw))
+                    if abs(roll) > 0.05 or abs(pitch) > 0.05:  # primitives on flat ground stay upright
+                        p.resetBasePositionAndOrientation(b.uid, pos, p.getQuaternionFromEuler([0, 0, yaw]))
+                    c, s = math.cos(yaw), math.sin(yaw)
+                else:  # the yaw's cosine and sine, from the quaternion of an upright body
+                    num, den = 2.0 * (qx * qy + qw * qz), qw * qw + qx * qx - qy * qy - qz * qz
+                    r = math.hypot(num, den) or 1.0
+                    c, s = den / r, num / r
+                vx, vy, wz = b.velocity
+                vz = get_velocity(b.uid)[0][2]
+                set_velocity(b.uid, [c * vx - s * vy, s * vx + c * vy, vz if vz < 0.0 else 0.0], [0, 0, wz])
+            step_simulation()
             self.time += PHYSICS_DT
 
     def record(self) -> None:
