@@ -185,8 +185,9 @@ print(json.dumps({{"compile_ms": (time.process_time() - t0) * 1000}}))
 
 def fresh(args, rev: str) -> dict:
     """--fresh: bench_vs_langium's 22.8k-line rows, tdl_core at `rev` against the working tree, each
-    in its own fresh process, interleaved: load_workspace + all_diagnostics (the grammar built, or
-    from the per-user cache with gc off as the tools do), against CPython compile() of the robot.py and
+    in its own fresh process, interleaved: load_workspace + all_diagnostics (the core's defaults: the
+    tables shipped as package data where REV has them, built where not; or from the per-user cache
+    with gc off as the tools do), against CPython compile() of the robot.py and
     node modules `tdl build` makes of the workspace, in another fresh process; CPU time of each process."""
     import subprocess
 
@@ -292,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
               f"compile() of {r['modules']} generated modules {r['compile']:.1f} ms")
         for label in ("baseline", "current"):
             print(f"  {label:9s} load_workspace + diagnostics {r[f'{label}_built']:7.1f} ms = "
-                  f"{r[f'{label}_built_ratio']:.2f}x compile() (grammar built); {r[f'{label}_edge']:7.1f} ms = "
+                  f"{r[f'{label}_built_ratio']:.2f}x compile() (the core's defaults: gc on, no cache); {r[f'{label}_edge']:7.1f} ms = "
                   f"{r[f'{label}_edge_ratio']:.2f}x (as tdl check loads: cached tables, no gc)")
         return 0
     if args.baseline:
@@ -394,7 +395,7 @@ def main(argv: list[str] | None = None) -> int:
         r = results
         print(f"workspace      {r['files']} files, {r['lines']} lines ({args.robots} robots x {args.actions} actions, "
               f"{args.composites} composite tasks); {r['errors']} errors")
-        print(f"grammar        {r['grammar_s'] * 1000:8.1f} ms   (LALR tables from tdl.lark, once per process)")
+        print(f"grammar        {r['grammar_s'] * 1000:8.1f} ms   (the LALR parsers: tables from tdl-*.tables, or built from tdl.lark; once per process)")
         print(f"cold           {r['cold_s'] * 1000:8.1f} ms   parse + check, {r['lines_per_s']:,.0f} lines/s "
               f"(median {r['cold_median_s'] * 1000:.1f} ms of {args.repeat})")
         print(f"  parse        {r['parse_s'] * 1000:8.1f} ms   parse_document of every file")

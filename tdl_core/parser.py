@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import functools
 import gc
+import io
+import pickle
 import re
 import threading
 from functools import lru_cache
@@ -86,19 +88,74 @@ def enable_grammar_cache(folder: str | None = None) -> str | None:
     return _GRAMMAR_CACHE
 
 
-@lru_cache(maxsize=3)
-def _build_parser(fast_refs: bool, cut_actions: bool = False) -> tuple[Lark, layout.TdlIndenter]:
-    """The parser; `cut_actions`: with the SA_SKIP alternative, for the whole-file parse of a text that
-    layout.skeleton marked (no other text may be read with it: a user's \x01 is no code block)."""
+_TABLES = True  # the LALR tables shipped as package data (tdl_core/tdl-*.tables); False for tests
+_LARK_OPTIONS = {"parser": "lalr", "lexer": "contextual", "start": START_SYMBOLS, "maybe_placeholders": True}
+TABLES_FORMAT = 1
+
+
+def _grammar(fast_refs: bool, cut_actions: bool) -> str:
+    """tdl.lark as the parser of these options reads it."""
     grammar = resources.files(__package__).joinpath("tdl.lark").read_text(encoding="utf-8")
     if not fast_refs:  # the grammar as it reads without the one-token lines
         grammar = _FAST_ALTERNATIVES.sub("", grammar)
     if not cut_actions:
         grammar = _CUT_ALTERNATIVE.sub("", grammar)
+    return grammar
+
+
+def grammar_key(grammar: str) -> str:
+    """What a table file is valid for: the grammar's text and the options lark builds it with."""
+    import hashlib
+
+    return hashlib.sha256(f"{grammar}\0{sorted(_LARK_OPTIONS.items())!r}".encode("utf-8")).hexdigest()
+
+
+def tables_name(cut_actions: bool) -> str:
+    return f"tdl-{'cut' if cut_actions else 'fast'}.tables"
+
+
+class _PlainUnpickler(pickle.Unpickler):
+    """A table file holds only dicts, lists, tuples, strings and numbers: no class is ever loaded."""
+
+    def find_class(self, module, name):
+        raise pickle.UnpicklingError(f"{module}.{name} in a table file")
+
+
+def _shipped_tables(grammar: str, cut_actions: bool) -> dict | None:
+    """The tables shipped for this grammar (tdl_core/grammar_tables.py writes them), or None when the
+    file is missing, unreadable, or made from another grammar or by another lark version."""
+    import lark as _lark
+
+    try:
+        raw = resources.files(__package__).joinpath(tables_name(cut_actions)).read_bytes()
+        tables = _PlainUnpickler(io.BytesIO(raw)).load()
+        if (not isinstance(tables, dict) or tables.get("format") != TABLES_FORMAT
+                or tables.get("lark") != _lark.__version__ or tables.get("grammar") != grammar_key(grammar)):
+            return None
+        return tables
+    except Exception:  # a broken or missing file: build the tables instead
+        return None
+
+
+@lru_cache(maxsize=3)
+def _build_parser(fast_refs: bool, cut_actions: bool = False) -> tuple[Lark, layout.TdlIndenter]:
+    """The parser; `cut_actions`: with the SA_SKIP alternative, for the whole-file parse of a text that
+    layout.skeleton marked (no other text may be read with it: a user's \x01 is no code block).
+    The LALR tables come from the file shipped beside the grammar when it is current (no process
+    builds them: ~10 ms instead of ~190); otherwise lark builds them (from the per-user cache when
+    an edge turned it on)."""
+    grammar = _grammar(fast_refs, cut_actions)
     post = layout.TdlIndenter()
+    tables = _shipped_tables(grammar, cut_actions) if _TABLES and fast_refs else None
+    if tables is not None:
+        try:
+            lark = Lark._load_from_dict(tables["data"], tables["memo"], postlex=post,
+                                        propagate_positions=_positioned)
+            return lark, post
+        except Exception:  # tables this lark cannot read after all: build them
+            post = layout.TdlIndenter()
     cache = f"{_GRAMMAR_CACHE}-{'cut' if cut_actions else 'fast'}.lark-cache" if _GRAMMAR_CACHE and fast_refs else False
-    lark = Lark(grammar, parser="lalr", lexer="contextual", postlex=post, start=START_SYMBOLS,
-                propagate_positions=_positioned, maybe_placeholders=True, cache=cache)
+    lark = Lark(grammar, postlex=post, propagate_positions=_positioned, cache=cache, **_LARK_OPTIONS)
     return lark, post
 
 

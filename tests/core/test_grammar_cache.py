@@ -1,5 +1,7 @@
 """The LALR tables cache (parser.enable_grammar_cache, which `tdl check` and `tdl-lsp` turn on): a
-second process reads the tables the first one wrote instead of building them again."""
+second process reads the tables the first one wrote instead of building them again. (It is the
+fallback for when the tables shipped beside the grammar do not match it: test_grammar_tables.py;
+here they are set aside.)"""
 
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ import sys
 sys.path.insert(0, {repo!r})
 import lark.lark
 from tdl_core import parse_document, parser
+parser._TABLES = False
 if {forbid_build}:
     def build(*args, **kwargs):
         raise AssertionError("the grammar was built again, not read from the cache")
