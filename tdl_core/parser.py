@@ -1118,8 +1118,114 @@ _SET_LAZY = _LazyRanges.__dict__["_lazy"].__set__
 @lru_cache(maxsize=4096)
 def _ref_values(value: str) -> tuple | None:
     """(name, id, sync, after, args, positional) of the text of a REF_LINE token, from its tokens but
-    for spaces (one findall); None if it is not one. Cached by text: task files repeat their lines,
-    and a keystroke re-reads the unchanged ones."""
+    for spaces; None if it is not one. Cached by text: task files repeat their lines, and a keystroke
+    re-reads the unchanged ones. A text without backslashes, single quotes and line breaks is cut at
+    its double quotes instead of into tokens: the strings are every other piece, and what lies between
+    two strings (`, id=`, `), after(`: a task file repeats these) is read once per text and state
+    (`_between`); the result is what `_ref_values_by_tokens` gives (tests/core/test_scanned_tasks.py)."""
+    if "\\" in value or "'" in value or "\r" in value or "\n" in value:
+        return _ref_values_by_tokens(value)
+    parts = value.split('"')
+    last = len(parts) - 1
+    if last == 0 or last % 2:  # no string, or a quote left open
+        return _ref_values_by_tokens(value)
+    head = _BETWEEN.get((0, 0, parts[0])) or _between(0, 0, parts[0])
+    if head is _NOT_PLAIN:
+        return _ref_values_by_tokens(value)
+    mode, sync, numbers, positional, name = head
+    id_ = None
+    after: list[str] = []
+    args = list(numbers)
+    positional = list(positional)
+    i = 1
+    while True:
+        text = parts[i]  # a string, read in the state the text before it left
+        if mode == 1:
+            id_, mode = text, 0
+        elif mode == 3:
+            after.append(text)
+        else:
+            args.append(text)
+            if mode == 4:
+                mode = 0
+        i += 1
+        kind = 2 if i == last else 1
+        step = _BETWEEN.get((kind, mode, parts[i])) or _between(kind, mode, parts[i])
+        if step is _NOT_PLAIN:
+            return _ref_values_by_tokens(value)
+        mode, s, numbers, names, _ = step
+        if s is not None:
+            sync = s
+        if numbers:
+            args += numbers
+        if names:
+            positional += names
+        if kind == 2:
+            break
+        i += 1
+    if mode:
+        return _ref_values_by_tokens(value)
+    return name, id_, sync, tuple(after), tuple(args), tuple(positional)
+
+
+_BETWEEN: dict[tuple[int, int, str], tuple] = {}  # (kind, state, text) -> what `_between` gives
+_NOT_PLAIN = ("not plain",)
+
+
+def _between(kind: int, mode: int, text: str) -> tuple:
+    """What the text between two strings of a reference (`kind` 1), before its first (0: with the name
+    and its '('), or after its last (2: with the ')' and ':' that end it) does, read token by token
+    from the state `mode` as `_ref_values_by_tokens` reads it: (state after it, sync or None, numbers,
+    names); the name too for kind 0. _NOT_PLAIN when the whole text would not read as a reference."""
+    tokens = _REF_VALUE_TOKEN.findall(text)
+    name, start = None, mode
+    if kind == 0:
+        if len(tokens) < 2 or tokens[1] != "(":
+            return _BETWEEN.setdefault((kind, start, text), _NOT_PLAIN)
+        name, tokens = tokens[0], tokens[2:]
+    elif kind == 2:
+        if len(tokens) < 2 or tokens[-2] != ")" or tokens[-1] != ":":
+            return _BETWEEN.setdefault((kind, start, text), _NOT_PLAIN)
+        tokens = tokens[:-2]
+    sync = None
+    args: list[str] = []
+    positional: list[str] = []
+    for t in tokens:
+        c = t[0]
+        if c == "(":
+            if mode == 4:
+                mode = 5
+        elif c == ")":
+            mode = 0
+        elif c in _NUMBER_START:
+            if mode == 2:
+                sync = int(t)
+            else:
+                args.append(t)
+                if mode == 4:
+                    mode = 0
+        elif c != "=" and c != ",":  # a name
+            if t == "id":
+                mode = 1
+            elif t == "sync":
+                mode = 2
+            elif t == "after":
+                mode = 3
+            elif t == "args":
+                mode = 4
+            else:
+                positional.append(t)
+    if len(_BETWEEN) > 16384:
+        _BETWEEN.clear()
+    out = _BETWEEN[(kind, start, text)] = (mode, sync, tuple(args), tuple(positional), name)
+    return out
+
+
+_between.cache_clear = _BETWEEN.clear  # (emptied with the lru caches: bench_core's parses from scratch)
+
+
+def _ref_values_by_tokens(value: str) -> tuple | None:
+    """`_ref_values`, token by token (one findall): any text."""
     tokens = _REF_VALUE_TOKEN.findall(value)
     id_ = sync = None
     after: list[str] = []

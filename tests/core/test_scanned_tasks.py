@@ -286,3 +286,36 @@ def test_the_quick_acyclic_answer_is_the_search(text):
 
     (ct,) = parse_document("t.tdl", text).composite_tasks
     assert checks._check_cycles(ct) == checks._cycle_search(ct)
+
+
+REF_PIECES = st.sampled_from(['"', "(", ")", ",", "=", ":", " ", "\t", "a", "x", "id", "sync", "after", "args", "1",
+                              "-2.5", '"s"', '"a b"', "'q'", "\\", "\r", "é", "#"])
+
+
+def _outcome(fn, value):
+    try:
+        return fn(value)
+    except ValueError:  # (a sync group that is no integer: never in a REF_LINE token)
+        return "ValueError"
+
+
+@SETTINGS
+@given(line=st.one_of(ref_line(), undamaged_ref_line(), st.lists(REF_PIECES, max_size=16).map("".join),
+                      st.lists(REF_PIECES, max_size=12).map(lambda p: "go(" + "".join(p) + "):")))
+def test_a_reference_read_between_its_strings_is_the_one_read_token_by_token(line):
+    """parser._ref_values cuts a text at its double quotes and reads what lies between two strings
+    once per text (parser._between): the values are those of the token-by-token reading, on REF_LINE
+    tokens and on any other text alike."""
+    _, _, ref_re = tdl_parser._line_patterns()
+    m = ref_re.match(line)
+    for value in ([m.group(1)] if m is not None else []) + [line]:
+        assert _outcome(tdl_parser._ref_values.__wrapped__, value) == \
+               _outcome(tdl_parser._ref_values_by_tokens, value)
+
+
+def test_the_reading_between_strings_is_taken():
+    value = 'go(lat, args=("a", 2), after("x", "y"), sync(3), id="i"):'
+    tdl_parser._between.cache_clear()
+    assert tdl_parser._ref_values.__wrapped__(value) == ("go", "i", 3, ("x", "y"), ("a", "2"), ("lat",))
+    assert set(tdl_parser._BETWEEN) == {(0, 0, "go(lat, args=("), (1, 5, ", 2), after("), (1, 3, ", "),
+                                        (1, 3, "), sync(3), id="), (2, 0, "):")}
