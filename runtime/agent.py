@@ -243,6 +243,16 @@ class Agent:
                     best = cand
         return None if best is None else (best[2], best[0])
 
+    def may_lead(self, now: float) -> bool:
+        """True if this robot leads, or would be elected if the leader were lost now: the live
+        robot with the smallest name other than the leader. These robots load the auctioneer's
+        allocation library ahead of need; the others never have to."""
+        if self.leader is not None:
+            return True
+        lead = self.current_leader(now)
+        others = sorted(n for n in self._live(now) if lead is None or n != lead[0])
+        return bool(others) and others[0] == self.name
+
     def _elect(self, now: float, out: list) -> None:
         if self.leader is not None or self.state in ("offline", "starting"):
             return

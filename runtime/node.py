@@ -8,6 +8,7 @@ clock, so the module runs unchanged on simulated time (`use_sim_time:=true`).
 
 from __future__ import annotations
 
+import math
 import threading
 import uuid
 
@@ -114,9 +115,11 @@ class TaskAllocationNode:
         # the agent's clock tick (timeouts, heartbeats, bid windows); messages are handled on arrival
         tick = float(p("tick_period", 0.05).value)
         self.timer = node.create_timer(tick if tick > 0 else 0.05, self.on_tick)
-        # the auctioneer's allocation (numpy, scipy: ~0.8 s to import) is loaded now, off the
-        # executor, so that neither the first auction nor a failover waits for it
-        threading.Thread(target=_preload_allocation, name="tdl-preload", daemon=True).start()
+        # the auctioneer's allocation (numpy, scipy: ~0.9 s of CPU to import) is loaded off the
+        # executor by the leader and the robot that would lead next, so that neither the first
+        # auction nor a failover waits for it; the other robots never import it
+        self._preloading = False
+        self._preload_check = -math.inf
 
     def now(self) -> float:
         return self.node.get_clock().now().nanoseconds * 1e-9
@@ -172,6 +175,11 @@ class TaskAllocationNode:
                 self.agent.action_running = True  # until the worker thread really returns
                 self._timed_out_token = self.action_token
             self.apply(self.agent.tick(now))
+            if not self._preloading and now - self._preload_check >= 0.5:
+                self._preload_check = now
+                if self.agent.may_lead(now):
+                    self._preloading = True
+                    threading.Thread(target=_preload_allocation, name="tdl-preload", daemon=True).start()
 
     def _sense(self) -> None:
         """The robot's position for bidding: PublishedData lat/lng, else a `position` parameter."""

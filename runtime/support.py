@@ -55,6 +55,48 @@ def quiet(kind: str):
     return (PublisherEventCallbacks if kind == "pub" else SubscriptionEventCallbacks)(use_default_callbacks=False)
 
 
+_ON_DEMAND = None
+
+
+def on_demand_group():
+    """A new callback group that no executor runs: its subscriptions are read by taking from them
+    when their data is needed (`Context.pose`), so their messages never wake the executor."""
+    global _ON_DEMAND
+    if _ON_DEMAND is None:
+        from rclpy.callback_groups import CallbackGroup
+
+        class OnDemand(CallbackGroup):
+            def can_execute(self, entity) -> bool:
+                return False
+
+            def beginning_execution(self, entity) -> bool:
+                return False
+
+            def ending_execution(self, entity) -> None:
+                pass
+
+        _ON_DEMAND = OnDemand
+    return _ON_DEMAND()
+
+
+def newest(sub):
+    """The newest message waiting on a subscription that no executor runs (`on_demand_group`),
+    taken without waiting, or None. A subscription rclpy cannot take from gives None."""
+    if sub is None:
+        return None
+    msg = None
+    for _ in range(100):  # depth 1: one message at most, but never loop forever
+        try:
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        except Exception:  # the node is gone, or a message rclpy cannot take: next time
+            break
+        if taken is None:
+            break
+        msg = taken[0]
+    return msg
+
+
 def lighten(node) -> int:
     """Drop the QoS-event handlers rclpy gives its own entities of `node`, the /parameter_events
     publisher and the /clock subscription of sim time: their QoS is rclpy's, so the only events
@@ -85,7 +127,6 @@ class Context:
         self._lock = threading.Lock()
         self._pose = None
         self._odom = None
-        self._pose_seen = threading.Event()
         self._data: dict[str, str] = {}
         self._publishers: dict[str, object] = {}
         self._odom_sub = None
@@ -210,23 +251,25 @@ class Context:
         first nav_msgs/Odometry message."""
         self._ensure_odometry()
         with self._lock:
+            self._take_odometry()
             return self._pose
 
     def odometry(self):
         """The latest nav_msgs/Odometry message itself (or None)."""
         self._ensure_odometry()
         with self._lock:
+            self._take_odometry()
             return self._odom
 
     def wait_for_pose(self, timeout: float | None = None):
         """Wait until a pose is known (or `timeout` seconds, or cancellation); returns `pose()`."""
         self._ensure_odometry()
         deadline = self._deadline(timeout)
-        while not self._pose_seen.is_set() and not self._cancel.is_set():
-            left = 0.05 if deadline is None else min(0.05, deadline - self.now())
+        while self.pose() is None and not self._cancel.is_set():
+            left = 0.01 if deadline is None else min(0.01, deadline - self.now())
             if left <= 0:
                 break
-            self._pose_seen.wait(left)
+            self._cancel.wait(left)
         return self.pose()
 
     def publish(self, name: str, value) -> None:
@@ -250,36 +293,56 @@ class Context:
         """The latest text seen on PublishedData entry `name` (the task allocation module
         subscribes to every entry)."""
         with self._lock:
+            msg = newest(self._data_subs.get(name))
+            if msg is not None:
+                self._data[name] = msg.data
             return self._data.get(name)
 
     # ---------------------------------------------------------------- subscriptions
     def _ensure_odometry(self) -> None:
+        """Subscribe to `odom` on first use. The subscription is read when the pose is asked for
+        (the newest message taken from it), never by the executor: odometry comes at 25-50 Hz
+        and its readers (control loops, bids, gps nodes) need it at 5-20 Hz, while each message
+        the executor delivers costs a rebuild of its wait set (0.2-0.5 ms in rclpy)."""
         if self._odom_sub is not None or self.node is None:
             return
         try:
             from nav_msgs.msg import Odometry
+            from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         except ImportError:  # no nav_msgs here: no pose, but everything else works
             return
         with self._lock:
             if self._odom_sub is None:
-                self._odom_sub = self.node.create_subscription(Odometry, "odom", self._on_odom, 10,
+                qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+                self._odom_sub = self.node.create_subscription(Odometry, "odom", self._on_odom, qos,
+                                                               callback_group=on_demand_group(),
                                                                event_callbacks=quiet("sub"))
 
+    def _take_odometry(self) -> None:
+        """Take the newest odometry that arrived (under self._lock)."""
+        msg = newest(self._odom_sub)
+        if msg is not None:
+            self._set_odometry(msg)
+
     def _on_odom(self, msg) -> None:
+        """The subscription's callback, should an executor ever deliver odometry itself."""
+        with self._lock:
+            self._set_odometry(msg)
+
+    def _set_odometry(self, msg) -> None:
         p = msg.pose.pose
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        with self._lock:
-            self._odom = msg
-            self._pose = Pose(p.position.x, p.position.y, yaw_of(p.orientation), stamp)
-        self._pose_seen.set()
+        self._odom = msg
+        self._pose = Pose(p.position.x, p.position.y, yaw_of(p.orientation), stamp)
 
     def _subscribe_data(self) -> None:
         from std_msgs.msg import String
 
         for name, topic in self.published_data.items():
             if name not in self._data_subs:
-                self._data_subs[name] = self.node.create_subscription(
-                    String, topic, lambda msg, name=name: self._on_data(name, msg), 10, event_callbacks=quiet("sub"))
+                self._data_subs[name] = self.node.create_subscription(  # read on demand, as odom
+                    String, topic, lambda msg, name=name: self._on_data(name, msg), 1,
+                    callback_group=on_demand_group(), event_callbacks=quiet("sub"))
 
     def _on_data(self, name: str, msg) -> None:
         with self._lock:

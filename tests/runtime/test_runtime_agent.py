@@ -395,3 +395,18 @@ def test_the_generated_parameter_defaults_are_the_runtimes():
                "bid_window": d.bid_window, "ack_timeout": d.ack, "action_timeout": d.action,
                "max_attempts": d.max_attempts}
     assert {k: GEN[k] for k in runtime} == runtime
+
+
+def test_only_the_leader_and_its_successor_may_lead_and_load_the_allocation_library():
+    """The task allocation node loads scipy (~0.9 s of CPU) ahead of need only where
+    `Agent.may_lead` says so: the leader and the robot an election would pick if it were lost."""
+    bus = Bus()
+    for i, name in enumerate(("r2", "r0", "r3", "r1")):
+        bus.add(name, MOVE, (60.0 + 0.001 * i, 5.0))
+    bus.run(bus.now + 3.0)
+    assert bus.leaders() == ["r0"]
+    assert {n for n, a in bus.agents.items() if a.may_lead(bus.now)} == {"r0", "r1"}
+    bus.kill("r0")
+    bus.run(bus.now + 6.0)
+    assert bus.leaders() == ["r1"]  # the successor took over, and the next successor is ready
+    assert {n for n, a in bus.agents.items() if n not in bus.dead and a.may_lead(bus.now)} == {"r1", "r2"}
