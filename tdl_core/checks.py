@@ -14,6 +14,7 @@ import yaml
 
 from .diagnostics import Diagnostic, Related, Severity, diag
 from .model import CodeBlock, CompositeTask, Document
+from .incremental import shared_ends
 from .parser import without_collection
 from .text import TAB_WIDTH, Position, Range
 
@@ -245,11 +246,11 @@ def _check_python_blocks(robots) -> None:
             _warnings_ignored = False
 
 
-# file -> {id(robot): (robot, its diagnostics)} of the last check_document of that file, when an editor
+# file -> (robots, [(robot, its diagnostics)], ...) of the last check_document of that file, when an editor
 # asked for it (`remember_robot_checks`): a robot object the incremental parser handed out again (its
 # block's text unchanged, at the same lines) is not checked again. Off by default: a one-shot check
 # would only pay its memory.
-_ROBOT_CHECKS: dict[str, dict[int, tuple]] | None = None
+_ROBOT_CHECKS: dict[str, tuple] | None = None
 
 
 def remember_robot_checks(on: bool = True) -> None:
@@ -270,22 +271,48 @@ def check_document(doc: Document) -> list[Diagnostic]:
         for robot in doc.robots:
             out.extend(_check_robot(doc, robot, f))
     else:
-        old = memo.get(f, {})
-        new: dict[int, tuple] = {}
-        _check_python_blocks([r for r in doc.robots if (hit := old.get(id(r))) is None or hit[0] is not r])
-        out = []
-        for robot in doc.robots:
-            hit = old.get(id(robot))
-            if hit is None or hit[0] is not robot:
-                hit = (robot, _check_robot(doc, robot, f))
-            new[id(robot)] = hit
-            out.extend(hit[1])
-        if len(memo) > 256 and f not in memo:
-            memo.clear()
-        memo[f] = new
+        out = _remembered_robot_checks(doc, memo)
     for ct in doc.composite_tasks:
         _duplicates(ct.tasks, f"in composite task {ct.name!r}", "task", f, out)
     return out
+
+
+def _remembered_robot_checks(doc: Document, memo: dict) -> list[Diagnostic]:
+    """check_document's robot part with the file's last results (memo[file]: its robots, a (robot,
+    diagnostics) per robot, their diagnostics concatenated, and how many the robots before each hold):
+    the robots both versions start and end with (the same objects, incremental.shared_ends) keep their
+    part of the list, sliced; only those between are looked up by identity or checked. A keystroke in
+    a document of 60k robots reads one, not all of them."""
+    f = doc.file
+    robots = doc.robots
+    last = memo.get(f)
+    if last is None:
+        old_robots, old_hits, old_out, old_cum, i, j = (), [], [], [0], 0, 0
+    else:
+        old_robots, old_hits, old_out, old_cum = last
+        i, j = shared_ends(old_robots, robots)
+    n, m = len(old_robots), len(robots)
+    known = {id(h[0]): h for h in old_hits[i:n - j]}
+    mid = robots[i:m - j]
+    _check_python_blocks([r for r in mid if (hit := known.get(id(r))) is None or hit[0] is not r])
+    hits, out, cum = old_hits[:i], old_out[:old_cum[i]], old_cum[:i + 1]
+    c = cum[-1]
+    for robot in mid:
+        hit = known.get(id(robot))
+        if hit is None or hit[0] is not robot:
+            hit = (robot, _check_robot(doc, robot, f))
+        hits.append(hit)
+        out.extend(hit[1])
+        c += len(hit[1])
+        cum.append(c)
+    hits.extend(old_hits[n - j:])
+    out.extend(old_out[old_cum[n - j]:])
+    d = c - old_cum[n - j]
+    cum.extend(old_cum[n - j + 1:] if d == 0 else [x + d for x in old_cum[n - j + 1:]])
+    if len(memo) > 256 and f not in memo:
+        memo.clear()
+    memo[f] = (robots, hits, out, cum)
+    return list(out)  # (the caller appends to it)
 
 
 def _check_robot(doc: Document, robot, f: str) -> list[Diagnostic]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, field
 from enum import Enum
 from operator import attrgetter
@@ -83,4 +84,43 @@ def sorted_diagnostics(ds) -> list[Diagnostic]:
     out = sorted(ds, key=_BY_CODE)
     out.sort(key=_BY_RANGE)
     out.sort(key=_BY_FILE)
+    return out
+
+
+def sorted_after_edit(old_in: list[Diagnostic], old_out: list[Diagnostic], new_in: list[Diagnostic],
+                      shared: tuple[int, int]) -> list[Diagnostic] | None:
+    """`sorted_diagnostics(new_in)` from `old_out` (= sorted_diagnostics(old_in)), when an edit
+    replaced a few diagnostics (a keystroke): those gone are taken out of the sorted list and the new
+    ones inserted where the sort puts them, instead of sorting 60k again. `shared`: (i, j), the first
+    i and last j elements of both inputs are the same objects. The same list, ties included: None
+    (sort it all) when something could order differently - an object twice, the diagnostics both
+    inputs hold in another relative order, a new one whose key equals another's, many changes."""
+    i, j = shared
+    old_mid, new_mid = old_in[i:len(old_in) - j], new_in[i:len(new_in) - j]
+    old_ids, new_ids = set(map(id, old_mid)), set(map(id, new_mid))
+    if len(old_ids) != len(old_mid) or len(new_ids) != len(new_mid):
+        return None
+    if list(filter(new_ids.__contains__, map(id, old_mid))) != list(filter(old_ids.__contains__, map(id, new_mid))):
+        return None  # the kept ones reordered: ties among them could sort otherwise
+    gone = [d for d in old_mid if id(d) not in new_ids]
+    came = [d for d in new_mid if id(d) not in old_ids]
+    if len(gone) + len(came) > 64:
+        return None
+    out = list(old_out)
+    at = []
+    for d in gone:
+        k = bisect.bisect_left(out, sort_key(d), key=sort_key)
+        while k < len(out) and out[k] is not d:
+            k += 1
+        if k == len(out):
+            return None  # (not expected: old_out is old_in sorted)
+        at.append(k)
+    for k in sorted(at, reverse=True):
+        del out[k]
+    for d in sorted_diagnostics(came):  # (stable: equal keys keep their input order)
+        key = sort_key(d)
+        k = bisect.bisect_left(out, key, key=sort_key)
+        if k < len(out) and sort_key(out[k]) == key:
+            return None  # a tie with a kept one: the input order decides; sort it all
+        out.insert(k, d)
     return out

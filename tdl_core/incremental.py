@@ -10,13 +10,31 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
+import operator
 import re
+from itertools import islice
 
 from . import layout
 from .diagnostics import Diagnostic, Related
 from .model import CodeBlock, Document, Robot
 from .parser import parse_document
 from .text import Position, Range
+
+
+def shared_ends(old, new) -> tuple[int, int]:
+    """(i, j): the first i and the last j elements of `old` and `new` are the same objects (they do
+    not overlap); what lies between them is what an edit changed. (Compared in C: map(is_) and
+    indexOf, about 3x a Python loop on 60k robots.)"""
+    n = min(len(old), len(new))
+    try:
+        i = operator.indexOf(map(operator.is_, old, new), False)
+    except ValueError:
+        i = n
+    try:
+        j = operator.indexOf(map(operator.is_, islice(reversed(old), n - i), reversed(new)), False)
+    except ValueError:
+        j = n - i
+    return i, j
 
 
 _COLUMN_0 = re.compile(r"^[^ \t\f\r\n#]", re.M)
@@ -81,6 +99,16 @@ def _top_level_starts_after_edit(old: str, old_starts: list[tuple[int, int]], te
     """`_top_level_starts(text)` from the previous text's: a line is a block start or not by its own
     content (the first one aside), so the starts before the edited lines are kept, those after them
     shifted, and only the edited lines scanned again. Equal to the whole scan (a test compares)."""
+    edit = _starts_after_edit(old, old_starts, text)
+    return None if edit is None else edit[0]
+
+
+def _starts_after_edit(old: str, old_starts: list[tuple[int, int]], text: str):
+    """(starts, k, rest, dl, delta) for `_top_level_starts_after_edit`: the new starts, the number of
+    starts kept as they were (k >= 1: the first k, so blocks 0 .. k-2 are unchanged), the first old
+    start after the edited lines (old_starts[rest:] are new starts[len(starts) - (len(old_starts) -
+    rest):], moved by dl lines and delta characters; their blocks' texts are unchanged). None when
+    the first block's line is edited or the first item is indented (scan it all)."""
     p = _common_prefix(old, text)
     s = _common_suffix(old, text, min(len(old), len(text)) - p)
     a = text.rfind("\n", 0, p) + 1  # the start of the first edited line
@@ -107,16 +135,19 @@ def _top_level_starts_after_edit(old: str, old_starts: list[tuple[int, int]], te
         if layout._could_start_item(stripped):
             starts.append((line, at))
     rest = bisect.bisect_left(old_starts, e_old, key=_offset)
+    dl = 0
     if rest < len(old_starts):
         dl = text.count("\n", a, e_new) - old.count("\n", a, e_old)
         if dl == 0 and delta == 0:
             starts.extend(old_starts[rest:])
+        elif dl == 0:
+            starts.extend([(ln, at + delta) for ln, at in old_starts[rest:]])
         else:
             starts.extend([(ln + dl, at + delta) for ln, at in old_starts[rest:]])
     first_content = _FIRST_CONTENT.search(text)
     if first_content is None or first_content.start() != starts[0][1]:
         return None
-    return starts
+    return starts, k, rest, dl, delta
 
 
 def _shift(obj, dl: int):
@@ -146,13 +177,50 @@ class _Entry:
         self.line, self.robots, self.composites, self.diagnostics = line, robots, composites, diagnostics
 
 
+class _Last:
+    """A file's latest parse, block by block: what the next version's parse splices (see
+    `IncrementalParser._parse_edit`). keys[b] is block b's text, entries[b] its parse at its line;
+    robots, composites and diags are the entries' concatenated, and rcum/ccum/dcum[b] how many of
+    each the blocks before b hold."""
+
+    __slots__ = ("text", "starts", "keys", "entries", "robots", "composites", "diags", "rcum", "ccum", "dcum")
+
+    def __init__(self, text, starts, keys, entries, robots=None, composites=None, diags=None) -> None:
+        self.text, self.starts, self.keys, self.entries = text, starts, keys, entries
+        self.robots = tuple(r for e in entries for r in e.robots) if robots is None else robots
+        self.composites = tuple(c for e in entries for c in e.composites) if composites is None else composites
+        self.diags = tuple(d for e in entries for d in e.diagnostics) if diags is None else diags
+        self.rcum = _cumulative(entries, "robots")
+        self.ccum = _cumulative(entries, "composites")
+        self.dcum = _cumulative(entries, "diagnostics")
+
+
+def _cumulative(entries, attr: str) -> list[int]:
+    out, c = [0], 0
+    for e in entries:
+        c += len(getattr(e, attr))
+        out.append(c)
+    return out
+
+
+def _spliced_cumulative(old: list[int], lo: int, old_hi: int, mid, attr: str) -> list[int]:
+    """The cumulative counts of the blocks old[:lo] + mid + the old blocks from old_hi on."""
+    out = old[:lo + 1]
+    c = out[-1]
+    for e in mid:
+        c += len(getattr(e, attr))
+        out.append(c)
+    d = c - old[old_hi]
+    out.extend(old[old_hi + 1:] if d == 0 else [x + d for x in old[old_hi + 1:]])
+    return out
+
+
 class IncrementalParser:
     """Parses documents block by block, caching each file's blocks of its latest version only (so the
     cache never holds more than the workspace itself)."""
 
     def __init__(self) -> None:
-        self._files: dict[str, dict[str, _Entry]] = {}
-        self._starts: dict[str, tuple[str, list[tuple[int, int]]]] = {}  # file -> (text, its block starts)
+        self._last: dict[str, _Last] = {}  # file -> its latest parse, block by block
         # Robot members, parsed alone under their robot's header:
         # (header, member text) -> (Robot part as parsed, line shift, Robot part shifted into place).
         self._members: dict[str, dict[tuple[str, str], tuple[Robot, int, Robot]]] = {}
@@ -161,14 +229,18 @@ class IncrementalParser:
         self.member_parses = 0
 
     def parse(self, file: str, text: str) -> Document:
-        last = self._starts.get(file)
-        starts = _top_level_starts_after_edit(last[0], last[1], text) if last is not None else None
+        last = self._last.get(file)
+        starts = None
+        if last is not None:
+            edit = _starts_after_edit(last.text, last.starts, text)
+            if edit is not None:
+                doc = self._parse_edit(file, text, last, *edit)
+                if doc is not None:
+                    return doc
+                starts = edit[0]
         if starts is None:
             starts = _top_level_starts(text)
-        if starts is None:
-            self._starts.pop(file, None)
-        else:
-            self._starts[file] = (text, starts)
+        self._last.pop(file, None)
         if starts is None:
             return parse_document(file, text)
         spans = []  # (first line, block text) per block
@@ -176,13 +248,12 @@ class IncrementalParser:
             # A block's text runs to the start of the next one: blank lines and comments travel with it.
             end = starts[i + 1][1] if i + 1 < len(starts) else len(text)
             spans.append((line, text[start:end]))
-        cache = self._files.get(file, {})
+        cache = dict(zip(last.keys, last.entries)) if last is not None else {}
         fresh: dict[str, _Entry] = {}
-        self._files[file] = fresh
         missing = sum(1 for _, key in spans if key not in cache)
         if missing > max(2, len(spans) // 5):
-            return self._parse_whole(file, text, spans, fresh)
-        robots, composites, diags = [], [], []
+            return self._parse_whole(file, text, starts, spans)
+        robots, composites, diags, entries = [], [], [], []
         old_members = self._members.get(file)
         new_members: dict[tuple[str, str], tuple[Robot, int, Robot]] = {}
         self._members[file] = new_members
@@ -190,32 +261,101 @@ class IncrementalParser:
             entry = cache.get(key) or fresh.get(key)
             if entry is None:
                 self.misses += 1
-                # The first parse of a file reads each robot whole (one parse is cheapest); from the
-                # first edit on, robots are read member by member.
-                entry = None if old_members is None else self._robot_by_members(file, key, old_members, new_members)
-                if entry is None:
-                    doc = parse_document(file, key)  # the block alone, at line 0; shifted below
-                    entry = _Entry(0, doc.robots, doc.composite_tasks, doc.diagnostics)
+                entry = self._parse_block(file, key, old_members, new_members)
             else:
                 self.hits += 1
             if entry.line != line:
-                dl = line - entry.line
-                entry = _Entry(line, _shift(entry.robots, dl), _shift(entry.composites, dl),
-                               tuple(_shift_diag(d, dl) for d in entry.diagnostics))
+                entry = _shifted(entry, line - entry.line)
             fresh[key] = entry
+            entries.append(entry)
             robots.extend(entry.robots)
             composites.extend(entry.composites)
             diags.extend(entry.diagnostics)
-        return Document(file, text, tuple(robots), tuple(composites), tuple(diags))
+        robots, composites, diags = tuple(robots), tuple(composites), tuple(diags)
+        self._last[file] = _Last(text, starts, [key for _, key in spans], entries, robots, composites, diags)
+        return Document(file, text, robots, composites, diags)
 
-    def _parse_whole(self, file: str, text: str, spans, fresh: dict) -> Document:
+    def _parse_block(self, file: str, key: str, old_members, new_members) -> _Entry:
+        # The first parse of a file reads each robot whole (one parse is cheapest); from the
+        # first edit on, robots are read member by member.
+        entry = None if old_members is None else self._robot_by_members(file, key, old_members, new_members)
+        if entry is None:
+            doc = parse_document(file, key)  # the block alone, at line 0; shifted by the caller
+            entry = _Entry(0, doc.robots, doc.composite_tasks, doc.diagnostics)
+        return entry
+
+    def _parse_edit(self, file: str, text: str, last: _Last, starts, k: int, rest: int, dl: int,
+                    delta: int) -> Document | None:
+        """The parse of an edited text from the previous version's, when the edit's lines are after
+        the first block's header (`_starts_after_edit`): the blocks before the edited lines are the
+        previous version's (the same objects), those after them too (shifted when lines were added or
+        removed: their texts are the same), and only the blocks between are looked up or parsed. The
+        same Document as the whole loop of `parse` gives; the counts of the previous version's
+        robots, composite tasks and diagnostics per block (_Last) say where to cut its tuples, so a
+        keystroke in a document of 60k blocks reads a few blocks, not all of them. None when many
+        blocks differ (the caller parses as before)."""
+        n_old, n_new = len(last.starts), len(starts)
+        tail = n_old - rest  # blocks after the edited lines: the same texts
+        lo, new_hi, old_hi = k - 1, n_new - tail, rest  # the blocks that may differ: new [lo, new_hi), old [lo, old_hi)
+        if new_hi - lo > max(2, n_new // 5) or old_hi < lo:
+            return None
+        old_keys, old_entries = last.keys, last.entries
+        known = {old_keys[b]: old_entries[b] for b in range(lo, old_hi)}
+        old_members = self._members.get(file)
+        new_members: dict[tuple[str, str], tuple[Robot, int, Robot]] = {}
+        self._members[file] = new_members
+        mid_keys, mid = [], []
+        for b in range(lo, new_hi):
+            line, start = starts[b]
+            end = starts[b + 1][1] if b + 1 < n_new else len(text)
+            key = text[start:end]
+            entry = known.get(key)
+            if entry is None:
+                self.misses += 1
+                entry = self._parse_block(file, key, old_members, new_members)
+                known[key] = entry
+            else:
+                self.hits += 1
+            if entry.line != line:
+                entry = _shifted(entry, line - entry.line)
+            mid_keys.append(key)
+            mid.append(entry)
+        self.hits += n_new - len(mid)
+        head = old_entries[:lo]
+        r0, c0, d0 = last.rcum[lo], last.ccum[lo], last.dcum[lo]
+        r1, c1, d1 = last.rcum[old_hi], last.ccum[old_hi], last.dcum[old_hi]
+        mid_r = tuple(r for e in mid for r in e.robots)
+        mid_c = tuple(c for e in mid for c in e.composites)
+        mid_d = tuple(d for e in mid for d in e.diagnostics)
+        if dl == 0:
+            suffix = old_entries[old_hi:]
+            robots = last.robots[:r0] + mid_r + last.robots[r1:]
+            composites = last.composites[:c0] + mid_c + last.composites[c1:]
+            diags = last.diags[:d0] + mid_d + last.diags[d1:]
+        else:  # the blocks after the edit moved: shifted (their texts are the same)
+            suffix = [_shifted(e, dl) for e in old_entries[old_hi:]]
+            robots = last.robots[:r0] + mid_r + tuple(r for e in suffix for r in e.robots)
+            composites = last.composites[:c0] + mid_c + tuple(c for e in suffix for c in e.composites)
+            diags = last.diags[:d0] + mid_d + tuple(d for e in suffix for d in e.diagnostics)
+        state = _Last.__new__(_Last)
+        state.text, state.starts = text, starts
+        state.keys = old_keys[:lo] + mid_keys + old_keys[old_hi:]
+        state.entries = head + mid + suffix
+        state.robots, state.composites, state.diags = robots, composites, diags
+        state.rcum = _spliced_cumulative(last.rcum, lo, old_hi, mid, "robots")
+        state.ccum = _spliced_cumulative(last.ccum, lo, old_hi, mid, "composites")
+        state.dcum = _spliced_cumulative(last.dcum, lo, old_hi, mid, "diagnostics")
+        self._last[file] = state
+        return Document(file, text, robots, composites, diags)
+
+    def _parse_whole(self, file: str, text: str, starts, spans) -> Document:
         """Parse the whole text at once (cheapest when most blocks are new) and cache it per block."""
         doc = parse_document(file, text)
-        starts = [line for line, _ in spans]
+        lines = [line for line, _ in spans]
         per_block = [([], [], []) for _ in spans]
 
         def slot(line: int) -> int:
-            return max(bisect.bisect_right(starts, line) - 1, 0)
+            return max(bisect.bisect_right(lines, line) - 1, 0)
 
         for r in doc.robots:
             per_block[slot(r.range.start.line)][0].append(r)
@@ -223,9 +363,9 @@ class IncrementalParser:
             per_block[slot(c.range.start.line)][1].append(c)
         for d in doc.diagnostics:
             per_block[slot(d.range.start.line)][2].append(d)
-        for (line, key), (rs, cs, ds) in zip(spans, per_block):
-            fresh[key] = _Entry(line, tuple(rs), tuple(cs), tuple(ds))
+        entries = [_Entry(line, tuple(rs), tuple(cs), tuple(ds)) for (line, _), (rs, cs, ds) in zip(spans, per_block)]
         self.misses += len(spans)
+        self._last[file] = _Last(text, starts, [key for _, key in spans], entries, doc.robots, doc.composite_tasks)
         return doc
 
     def _robot_by_members(self, file: str, chunk: str, old: dict, new: dict) -> _Entry | None:
@@ -272,9 +412,13 @@ class IncrementalParser:
         return _Entry(0, (robot,), (), ())
 
     def forget(self, file: str) -> None:
-        self._files.pop(file, None)
-        self._starts.pop(file, None)
+        self._last.pop(file, None)
         self._members.pop(file, None)
+
+
+def _shifted(entry: _Entry, dl: int) -> _Entry:
+    return _Entry(entry.line + dl, _shift(entry.robots, dl), _shift(entry.composites, dl),
+                  tuple(_shift_diag(d, dl) for d in entry.diagnostics))
 
 
 def _shift_diag(d: Diagnostic, dl: int) -> Diagnostic:

@@ -7,28 +7,20 @@ lazily, once per change, from the index. Nothing here does I/O: callers hand in 
 
 from __future__ import annotations
 
+import bisect
 from collections import defaultdict
 from typing import NamedTuple
 from functools import cached_property
 
 from . import checks
-from .diagnostics import Diagnostic, sorted_diagnostics
+from .diagnostics import Diagnostic, sorted_after_edit, sorted_diagnostics
 from .model import ActionRef, CompositeTask, Document, Robot, SimpleAction, Task
-from .incremental import IncrementalParser
+from .incremental import IncrementalParser, shared_ends  # noqa: F401 (shared_ends: tdl_lsp imports it from here)
 from .parser import normalize_line_breaks, parse_document
 
 
-def shared_ends(old, new) -> tuple[int, int]:
-    """(i, j): the first i and the last j elements of `old` and `new` are the same objects (they do
-    not overlap); what lies between them is what an edit changed."""
-    n = min(len(old), len(new))
-    i = 0
-    while i < n and old[i] is new[i]:
-        i += 1
-    j = 0
-    while j < n - i and old[len(old) - 1 - j] is new[len(new) - 1 - j]:
-        j += 1
-    return i, j
+def _entry_start(entry: tuple) -> object:
+    return entry[0].range.start
 
 
 def _same(a: tuple, b: tuple) -> bool:
@@ -102,15 +94,25 @@ class _DocIndex:
         impls = defaultdict(list, previous.impls)
         gone_ids = {id(r) for r in gone}
         prefix_ids = None
+        # The robots that differ follow the first i robots in the document: each list (in document
+        # order) holds their entries in one run, found by bisection on the robots' starts (a name like
+        # `go` may have 60k entries: no scan of it), checked at its ends; else the scan.
+        first = old[i].range.start if i < len(old) else None
+        last = gone[-1].range.start if gone else None
         for name in names:
-            was = previous.impls.get(name, ())
-            at = next((k for k, (r, _) in enumerate(was) if id(r) in gone_ids), None)
-            kept = [e for e in was if id(e[0]) not in gone_ids]
-            if at is None:  # none of the robots that differ had it: after those of the first i robots
-                if prefix_ids is None:
-                    prefix_ids = {id(r) for r in old[:i]}
-                at = next((k for k, (r, _) in enumerate(kept) if id(r) not in prefix_ids), len(kept))
-            lst = kept[:at] + [(r, a) for r in came for a in r.simple_actions if a.name == name] + kept[at:]
+            was = previous.impls.get(name, [])
+            lo = len(was) if first is None else bisect.bisect_left(was, first, key=_entry_start)
+            hi = lo if last is None else bisect.bisect_right(was, last, key=_entry_start, lo=lo)
+            if not (all(id(r) in gone_ids for r, _ in was[lo:hi]) and (lo == 0 or id(was[lo - 1][0]) not in gone_ids)
+                    and (hi == len(was) or id(was[hi][0]) not in gone_ids)):
+                at = next((k for k, (r, _) in enumerate(was) if id(r) in gone_ids), None)
+                kept = [e for e in was if id(e[0]) not in gone_ids]
+                if at is None:  # none of the robots that differ had it: after those of the first i robots
+                    if prefix_ids is None:
+                        prefix_ids = {id(r) for r in old[:i]}
+                    at = next((k for k, (r, _) in enumerate(kept) if id(r) not in prefix_ids), len(kept))
+                lo, hi, was = at, at, kept
+            lst = was[:lo] + [(r, a) for r in came for a in r.simple_actions if a.name == name] + was[hi:]
             if lst:
                 impls[name] = lst
             else:
@@ -252,7 +254,7 @@ class _Index:
         self._signatures: dict[str, tuple] = {}
         # The same parts implement the same names (a keystroke that adds or removes none): the same keys.
         names = previous.action_names if previous is not None and self.name_parts is previous.name_parts \
-            else tuple(sorted(self.impls))
+            else self._names_after_edit(previous)
         self.action_names = previous.action_names if previous is not None and previous.action_names == names else names
         # Action names whose implementations may differ from the previous version's: those of the
         # documents that are new or gone. Every other name keeps its signature object.
@@ -311,6 +313,10 @@ class _Index:
                 for name in came:
                     name_parts[name] = tuple(sorted(name_parts.get(name, ()) + (i,)))
         self.name_parts = name_parts
+        if name_parts is not previous.name_parts:  # names the workspace gained or lost (see action_names)
+            candidates = {name for k in replaced for name in touched[k]}
+            self._names_edit = ({n for n in candidates if n in previous.name_parts and n not in name_parts},
+                                {n for n in candidates if n in name_parts and n not in previous.name_parts})
         impls = dict(previous.impls)
         for name in names:
             found = [x for j in name_parts.get(name, ()) for x in robot_parts[j].impls[name]]
@@ -332,6 +338,22 @@ class _Index:
                         have = capability[key] = set()
                     have.add(r.name)
         self.impls, self.capability = impls, capability
+
+    def _names_after_edit(self, previous: "_Index | None") -> tuple[str, ...]:
+        """`tuple(sorted(self.impls))`; after a keystroke that added or removed a few names
+        (`_update_robots`), the previous version's with those taken out and put in by bisection
+        (60k action names are not sorted again)."""
+        edit = self.__dict__.get("_names_edit")
+        if previous is None or edit is None or len(edit[0]) + len(edit[1]) > 64:
+            return tuple(sorted(self.impls))
+        names = list(previous.action_names)
+        for name in edit[0]:
+            k = bisect.bisect_left(names, name)
+            if k < len(names) and names[k] == name:
+                del names[k]
+        for name in edit[1]:
+            bisect.insort(names, name)
+        return tuple(names)
 
     @staticmethod
     def _robots_by_name_after_edit(previous: "_Index", robot_parts: tuple, replaced: list[int]) -> dict | None:
@@ -418,6 +440,7 @@ class Workspace:
         self._composite_list: tuple | None = None  # (index version, all_composite_diagnostics of it)
         self._unused_cache: dict[int, tuple] = {}  # id(robot) -> (robot, names token, its TDL301)
         self._used_names: tuple = (None, None)  # (index.refs, a token that changes with its names)
+        self._sorted: dict[str, tuple[list, list]] = {}  # file -> (its diagnostics, sorted) last given
 
     # ----- documents
     def set_document(self, file: str, text: str) -> Document:
@@ -434,6 +457,7 @@ class Workspace:
     def remove_document(self, file: str) -> None:
         if self._docs.pop(file, None) is not None:
             self._doc_diags.pop(file, None)
+            self._sorted.pop(file, None)
             if self._parser is not None:
                 self._parser.forget(file)
             self._changed()
@@ -618,7 +642,16 @@ class Workspace:
         out = {}
         for f in files:
             ds = self._doc_diags.get(f, []) + self._workspace_diagnostics.get(f, [])
-            out[f] = sorted_diagnostics(ds)
+            # A large file's list from its last one (diagnostics.sorted_after_edit: a keystroke
+            # replaces a few of 60k), else sorted.
+            last = self._sorted.get(f)
+            result = None
+            if last is not None and len(ds) > 256:
+                result = sorted_after_edit(last[0], last[1], ds, shared_ends(last[0], ds))
+            if result is None:
+                result = sorted_diagnostics(ds)
+            self._sorted[f] = (ds, result)
+            out[f] = list(result)
         return out
 
     def document_diagnostics(self, file: str) -> list[Diagnostic]:

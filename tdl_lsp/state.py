@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import bisect
 import gc
+import json
 import logging
 import os
 from pathlib import Path
@@ -21,6 +22,7 @@ from tdl_core import Diagnostic, Range, Severity, Workspace
 from tdl_core.files import read_text
 from tdl_core.project import in_workspace, workspace_files
 from tdl_core.text import LineIndex, Position
+from tdl_core.workspace import shared_ends
 
 log = logging.getLogger("tdl_lsp")
 
@@ -117,6 +119,30 @@ def internal_error_diagnostic(uri: str, error: str) -> Diagnostic:
     return Diagnostic("TDL000", Severity.ERROR, f"tdl-lsp internal error while checking this file: {error} "
                       "(the diagnostics shown may be incomplete; the traceback is in the server log)",
                       uri, Range(Position(0, 0), Position(0, 0)))
+
+
+_SEVERITY_JSON = {int(v): str(int(v)) for v in lsp.DiagnosticSeverity}
+_MESSAGE_JSON: dict[str, str] = {}  # a message's JSON string (a large broken file repeats a few messages)
+
+
+def diagnostic_json(d: lsp.Diagnostic, unstructure) -> str:
+    """`json.dumps(unstructure(d))`: for the usual diagnostic (a range, message, severity, code and
+    source; no tags, related places, data or description) written from a template, the fields in
+    lsprotocol's order as cattrs writes them (a test compares the two), at a fraction of the cost
+    (the first publish of a 5 MB broken file encodes 60k of them); any other through cattrs."""
+    if (d.tags is None and d.related_information is None and d.data is None and d.code_description is None
+            and type(d.code) is str and type(d.source) is str and d.severity is not None):
+        message = _MESSAGE_JSON.get(d.message)
+        if message is None:
+            message = json.dumps(d.message)
+            if len(_MESSAGE_JSON) < 4096:
+                _MESSAGE_JSON[d.message] = message
+        r = d.range
+        st, en = r.start, r.end
+        return (f'{{"range": {{"start": {{"line": {st.line}, "character": {st.character}}}, "end": {{"line": '
+                f'{en.line}, "character": {en.character}}}}}, "message": {message}, "severity": '
+                f'{_SEVERITY_JSON[d.severity]}, "code": {json.dumps(d.code)}, "source": {json.dumps(d.source)}}}')
+    return json.dumps(unstructure(d))
 
 
 class ServerState:
@@ -279,21 +305,56 @@ class ServerState:
         return self._lsp_diagnostic(d, lines)
 
     def diagnostics_json(self, uri: str, diags: list[lsp.Diagnostic], unstructure) -> list[str]:
-        """The JSON text of each of `diags` (as `json.dumps(unstructure(d))`), kept per LSP object for
-        the file's next publish: a keystroke in a file with 60k diagnostics encodes the few it changed
-        (`lsp_diagnostic` hands out the same objects for the others)."""
-        import json
+        """The JSON text of each of `diags` (as `json.dumps(unstructure(d))`), kept for the file's next
+        publish: a keystroke in a file with 60k diagnostics encodes the few it changed (`lsp_diagnostic`
+        hands out the same objects for the others). The pieces of the objects both lists start and end
+        with are the last publish's, sliced (no per-diagnostic work for them)."""
+        last = self._json.get(uri)
+        if last is None:
+            old, pieces, i, j = [], [], 0, 0
+        else:
+            old, pieces = last
+            i, j = shared_ends(old, diags)
+        known = {id(d): (d, text) for d, text in zip(old[i:len(old) - j], pieces[i:len(pieces) - j])}
+        mid = []
+        for d in diags[i:len(diags) - j]:
+            hit = known.get(id(d))
+            mid.append(hit[1] if hit is not None and hit[0] is d else diagnostic_json(d, unstructure))
+        out = pieces[:i] + mid + pieces[len(pieces) - j:]
+        self._json[uri] = (list(diags), out)
+        return out
 
-        last = self._json.get(uri, {})
-        now: dict[int, tuple[lsp.Diagnostic, str]] = {}
-        out = []
-        for d in diags:
-            hit = last.get(id(d))
-            if hit is None or hit[0] is not d:
-                hit = (d, json.dumps(unstructure(d)))
-            now[id(d)] = hit
-            out.append(hit[1])
-        self._json[uri] = now
+    def _converted_list(self, uri: str, diags: list[Diagnostic]) -> list[lsp.Diagnostic]:
+        """`[lsp_diagnostic(d, lines, reuse) for d in diags]` with the file's last publish's
+        conversions: in an ASCII text (then, without related places, a diagnostic's LSP form depends
+        on it alone) the LSP objects of the diagnostics both lists start and end with are the last
+        ones, sliced; those between are looked up by identity or converted; those with related
+        places (their other files may have changed) are converted again wherever they are. What this
+        publish converts is what the file's next one may reuse."""
+        lines = self.lines(uri)
+        last = self._converted.get(uri)
+        if last is None or not lines.ascii:
+            reuse = ({}, {})
+            out = [self.lsp_diagnostic(d, lines, reuse) for d in diags]
+            if lines.ascii:
+                self._converted[uri] = (list(diags), out, [k for k, d in enumerate(diags) if d.related])
+            else:
+                self._converted.pop(uri, None)
+            return out
+        old, converted, unstable = last
+        i, j = shared_ends(old, diags)
+        n, m = len(old), len(diags)
+        known = {id(d): (d, c) for d, c in zip(old[i:n - j], converted[i:n - j]) if not d.related}
+        mid = []
+        for d in diags[i:m - j]:
+            hit = known.get(id(d))
+            mid.append(hit[1] if hit is not None and hit[0] is d else self._lsp_diagnostic(d, lines))
+        out = converted[:i] + mid + converted[n - j:]
+        again = [k for k in unstable if k < i] + [k + m - n for k in unstable if k >= n - j]
+        for k in again:
+            out[k] = self._lsp_diagnostic(diags[k], lines)
+        again.extend(i + k for k, d in enumerate(diags[i:m - j]) if d.related)
+        self._converted[uri] = (list(diags), out, sorted(again))
         return out
 
     def _lsp_diagnostic(self, d: Diagnostic, lines: Lines) -> lsp.Diagnostic:
@@ -383,18 +444,18 @@ class ServerState:
             if error:
                 diags = diags + [internal_error_diagnostic(uri, error)]
             last = self.published.get(uri)  # (the diagnostics, their comparison key) last published
-            if last is not None and len(last[0]) == len(diags):
-                # A keystroke keeps most diagnostic objects: their key entries are the last ones.
-                key = [k if a is d else (d.code, d.message, d.range, d.severity)
-                       for a, k, d in zip(last[0], last[1], diags)]
+            if last is not None:
+                # A keystroke keeps most diagnostic objects, at both ends: their key entries are the last ones.
+                i, j = shared_ends(last[0], diags)
+                mid = [(d.code, d.message, d.range, d.severity) for d in diags[i:len(diags) - j]]
+                n = len(last[1])
+                key = last[1][:i] + mid + last[1][n - j:]
+                same = len(last[0]) == len(diags) and last[1][i:n - j] == mid
             else:
                 key = [(d.code, d.message, d.range, d.severity) for d in diags]
-            if last is None or last[1] != key or uri in force:
-                lines = self.lines(uri)
-                # What this publish converts is what the file's next one may reuse.
-                reuse = (self._converted.get(uri, {}), {})
-                out[uri] = [self.lsp_diagnostic(d, lines, reuse) for d in diags]
-                self._converted[uri] = reuse[1]
+                same = False
+            if not same or uri in force:
+                out[uri] = self._converted_list(uri, diags)
             self.published[uri] = (diags, key)
         for uri in list(self.published):
             if uri not in all_diags:

@@ -214,3 +214,138 @@ def test_a_change_is_applied_as_pygls_applies_it():
                 plain.apply_change(change())
                 fast.apply_change(change())
                 assert fast.source == plain.source
+
+
+def _large_robot(rnd: random.Random, i: int) -> str:
+    kind = rnd.random()
+    if kind < 0.3:  # an error in the robot (recovery)
+        return f"robot r{i}:\n    simpleAction go()\n        pass\n    simpleAction ok{i}():\n        pass\n"
+    if kind < 0.4:
+        return f"robot r{i % 7}:\n    setup:\n        import math\n    simpleAction a{i % 5}(x, x):\n        return (\n"
+    return (f"robot r{i}:\n    PublishedData:\n        lat: \"lat\"\n    simpleAction a{i % 5}(x, y):\n"
+            f"        z = x + y\n        return z\n    simpleAction b{i % 3}():\n        pass\n")
+
+
+def test_a_large_edited_document_is_what_a_fresh_workspace_makes_of_it(monkeypatch):
+    """The splices a keystroke in a large document takes - the incremental parse from the last
+    version's blocks, the remembered robot checks, the sorted list, the LSP conversions and their JSON
+    kept at both ends - give what a fresh, non-incremental workspace and a fresh conversion give, on
+    random edits (typed characters, new lines, deletions across blocks, pasted robots)."""
+    from pygls.protocol import default_converter
+
+    from tdl_core import checks, diagnostics, incremental
+    from tdl_core.parser import parse_document
+
+    unstructure = default_converter().unstructure
+    used = {"parse": 0, "sort": 0}
+    parse_edit, sorted_after_edit = IncrementalParser._parse_edit, diagnostics.sorted_after_edit
+
+    def counting_parse(self, *args):
+        out = parse_edit(self, *args)
+        used["parse"] += out is not None
+        return out
+
+    def counting_sort(*args):
+        out = sorted_after_edit(*args)
+        used["sort"] += out is not None
+        return out
+
+    monkeypatch.setattr(IncrementalParser, "_parse_edit", counting_parse)
+    monkeypatch.setattr("tdl_core.workspace.sorted_after_edit", counting_sort)
+    rnd = random.Random(13)
+    uri = "file:///big.tdl"
+    tasks = "file:///tasks.tdl"
+    task_text = "compositeTask C():\n    task t():\n        a1(x, y):\n    task u():\n        go():\n"
+    for _ in range(3):
+        state = ServerState()
+        state.python_warnings = False
+        text = "".join(_large_robot(rnd, i) for i in range(rnd.randint(150, 260)))
+        state.set_text(tasks, task_text)
+        state.open.add(uri)
+        state.set_text(uri, text)
+        state.changed_diagnostics(force=[uri])
+        for _ in range(25):
+            op = rnd.random()
+            at = rnd.randrange(len(text))
+            if op < 0.55:
+                text = text[:at] + rnd.choice("zx(:\" ") + text[at:]
+            elif op < 0.7:
+                text = text[:at] + "\n" + text[at:]
+            elif op < 0.85:
+                text = text[:at] + text[at + rnd.randint(1, 40):]
+            else:
+                at = text.find("robot", at)
+                at = at if at != -1 else len(text)
+                text = text[:at] + _large_robot(rnd, rnd.randint(0, 999)) + text[at:]
+            state.set_text(uri, text, lazy=True)
+            published = state.changed_diagnostics(force=[uri])[uri]
+            doc = state.ws.document(uri)
+            whole = parse_document(uri, text)
+            assert doc.robots == whole.robots and doc.composite_tasks == whole.composite_tasks
+            assert sorted(doc.diagnostics, key=repr) == sorted(whole.diagnostics, key=repr)
+            checks.remember_robot_checks(False)
+            try:
+                fresh = Workspace(incremental=False)
+                fresh.set_document(tasks, task_text)
+                fresh.set_document(uri, text)
+                want = fresh.diagnostics()
+            finally:
+                checks.remember_robot_checks()
+            got = state.ws.diagnostics()
+            assert [(d.code, d.message, d.range, d.related) for d in got[uri]] == \
+                [(d.code, d.message, d.range, d.related) for d in want[uri]]
+            assert got[tasks] == want[tasks]
+            lines = state.lines(uri)
+            converted = [state._lsp_diagnostic(d, lines) for d in state.file_diagnostics(uri)]
+            assert [unstructure(d) for d in published] == [unstructure(d) for d in converted]
+            assert state.diagnostics_json(uri, published, unstructure) == [json.dumps(unstructure(d)) for d in published]
+    assert used["parse"] > 40 and used["sort"] > 20  # the shortcuts were the ones compared, mostly
+
+
+def test_a_diagnostic_json_is_what_cattrs_and_json_give():
+    """state.diagnostic_json's template (the usual diagnostic) writes json.dumps(unstructure(d)),
+    byte for byte; the others go through cattrs."""
+    from pygls.protocol import default_converter
+
+    from tdl_lsp.state import diagnostic_json
+
+    unstructure = default_converter().unstructure
+    rnd = random.Random(2)
+    for _ in range(400):
+        rng = lsp.Range(start=lsp.Position(line=rnd.randint(0, 10**6), character=rnd.randint(0, 300)),
+                        end=lsp.Position(line=rnd.randint(0, 10**6), character=rnd.randint(0, 300)))
+        message = "".join(rnd.choice(['a', ' ', '"', '\\', '\u00e9', '\n', '\t', "'", '\U0001f600', '\x01'])
+                          for _ in range(rnd.randint(0, 12)))
+        extra = rnd.choice([{}, {}, {"tags": [lsp.DiagnosticTag.Unnecessary]}, {"data": {"a": 1}},
+                            {"code": 7}, {"related_information": []}])
+        d = lsp.Diagnostic(range=rng, message=message, severity=rnd.choice(list(lsp.DiagnosticSeverity)),
+                           **{"code": rnd.choice(["TDL001", "TDL301"]), "source": "tdl", **extra})
+        assert diagnostic_json(d, unstructure) == json.dumps(unstructure(d))
+
+
+def test_a_sorted_list_after_an_edit_is_the_plain_sort():
+    """diagnostics.sorted_after_edit (a few diagnostics taken out of the last sorted list, a few put
+    in) gives sorted_diagnostics of the new list, ties included, or None."""
+    from tdl_core.diagnostics import sorted_after_edit
+    from tdl_core.workspace import shared_ends
+
+    rnd = random.Random(7)
+    spliced = 0
+    for _ in range(600):
+        old = [_diagnostic(rnd) for _ in range(rnd.randint(0, 80))]
+        new = list(old)
+        for _ in range(rnd.randint(0, 4)):
+            op, k = rnd.random(), rnd.randint(0, len(new))
+            if op < 0.4 and k < len(new):
+                new[k] = _diagnostic(rnd)
+            elif op < 0.7:
+                new.insert(k, _diagnostic(rnd))
+            elif op < 0.9 and k < len(new):
+                del new[k]
+            elif len(new) > 2:
+                new[0], new[-1] = new[-1], new[0]  # (kept ones in another order)
+        got = sorted_after_edit(old, sorted_diagnostics(old), new, shared_ends(old, new))
+        if got is not None:
+            assert _same(got, sorted_diagnostics(new))
+            spliced += old != new
+    assert spliced > 150
