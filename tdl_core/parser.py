@@ -54,6 +54,7 @@ _positioned = _Positioned()
 _lock = threading.Lock()
 _SKELETON = True  # parse code blocks' last lines only (layout.skeleton); False for tests
 _FAST_REFS = True  # lex well-formed reference and header lines as one token each; False for tests
+_TASK_FILES = True  # a task file of regular shape read line by line from its text (_Builder._scan_task_file); False for tests
 _RECOVERY_SHORTCUTS = True  # error recovery: no lark for what it would read without a doubt; False for tests
 _FAST_ONLY = frozenset({"REF_LINE", "SA_LINE", "COMPOSITE_LINE", "TASK_LINE", "SA_SKIP"})  # never in a message
 _CUT_ALTERNATIVE = re.compile(r"^[ \t]*\| SA_SKIP\b.*$", re.M)
@@ -315,13 +316,18 @@ class _Builder:
         # What the parser reads (same length, offsets and line breaks as `source`): for the first,
         # whole-file attempt the text with the inside of long code blocks blanked (`layout.skeleton`);
         # when that fails, the text itself again, later with stray lines blanked.
-        self.text, self.lines = text, layout.split_lines(text)
+        self.text = text
         self.diagnostics: list[Diagnostic] = []
         self._first_code: dict[int, int] = {}  # last line -> first line of the blocks layout.skeleton cut
         self._cut: dict[int, tuple[int, int]] = {}  # header line -> code lines of the actions it cut whole
         self._lifted: dict[int, list[int]] = {}  # robot header line -> header lines of the actions it lifted out
         self._base = self._base_line = 0  # (the `base` setter's, without building the index)
         self._attempts: dict[tuple[str, str, int], tuple] = {}  # see `_attempt`
+
+    @functools.cached_property
+    def lines(self) -> list[layout.Line]:
+        """The document's lines (made when first needed: a task file read by `_scan_task_file` needs none)."""
+        return layout.split_lines(self.text)
 
     # ----- positions
     @functools.cached_property
@@ -358,6 +364,10 @@ class _Builder:
 
     # ----- parsing with recovery
     def parse(self) -> Document:
+        if _FAST_REFS and _TASK_FILES and "compositeTask" in self.text:
+            whole = self._scan_task_file()
+            if whole is not None:
+                return Document(self.file, self.source, (), whole, ())
         robots: list[Robot] = []
         composites: list[CompositeTask] = []
         base = layout.document_base(self.lines)
@@ -485,6 +495,104 @@ class _Builder:
                     found.append((i, last, CompositeTask(name, file, new(Range, (start_pos, end_pos)),
                                                          name_range, params, tuple(tasks))))
         return found
+
+    def _scan_task_file(self) -> tuple[CompositeTask, ...] | None:
+        """A document of nothing but composite tasks that `_scan_composites` reads (a task file), in a
+        text without tabs, form feeds or CRs: its composite tasks, read from the text's lines as they
+        are (no `layout.split_lines`: for such a text a line's indentation is its leading spaces, and
+        the line patterns read nothing outside the line); None for any other document, which the
+        general path then reads. What it returns is what `parse` makes of the document the general
+        way: `_scan_composites` finds every block, nothing is left for lark, nothing is reported
+        (tests/core/test_scanned_tasks.py compares both on random documents)."""
+        text = self.text
+        if "\t" in text or "\f" in text or "\r" in text:
+            return None
+        raw = text.split("\n")
+        n = len(raw)
+        comp_re, task_re, ref_re = _line_patterns()
+        found: list[CompositeTask] = []
+        file = self.file
+        new = tuple.__new__
+        ref_end = (0, 0)
+        seen: dict[str, tuple] = {}  # line text -> what its match gave (task headers and references)
+        k = 0
+        base = None
+        while k < n:  # the document's base: its first non-blank line's indentation (layout.document_base)
+            body = raw[k]
+            stripped = body.lstrip(" ")
+            if stripped and stripped[0] != "#":
+                base = len(body) - len(stripped)
+                break
+            k += 1
+        if base is None:
+            return None
+        while k < n:  # k: a top-level line, the header of a composite task
+            head = comp_re.match(raw[k])
+            if head is None or len(raw[k]) - len(raw[k].lstrip(" ")) != base:
+                return None
+            number = k
+            tasks: list[Task] = []
+            w1 = w2 = None
+            task_head = task_at = None
+            refs: list[ActionRef] = []
+            k += 1
+            while k < n:
+                body = raw[k]
+                stripped = body.lstrip(" ")
+                if not stripped or stripped[0] == "#":
+                    k += 1
+                    continue
+                indent = len(body) - len(stripped)
+                if indent <= base:
+                    break  # the next top-level line
+                if w1 is None:
+                    w1 = indent
+                if indent == w1:
+                    head_at = seen.get(body)
+                    if head_at is None:
+                        m = task_re.match(body)
+                        if m is None:
+                            return None
+                        head_at = seen[body] = _task_head(m, 0)
+                    if task_head is not None and not refs:
+                        return None
+                    if task_head is not None:
+                        tasks.append(_scanned_task(task_head, task_at, refs, new(Position, ref_end)))
+                    task_head, task_at, refs, w2 = head_at, k, [], None
+                elif task_head is not None and indent > w1 and (w2 is None or indent == w2):
+                    hit = seen.get(body)
+                    if hit is None:
+                        m = ref_re.match(body)
+                        if m is None:
+                            return None
+                        value = m.group(1)
+                        hit = seen[body] = (value, m.start(1), _ref_values(value))
+                    value, col, values = hit
+                    w2 = indent
+                    if values is None:  # (not expected of a REF_LINE token's text)
+                        refs.append(_ref_at_pieces(value, k, col))
+                    else:  # _ref_at, inline
+                        ref = _new_object(ActionRef)
+                        _SET_NAME(ref, values[0])
+                        _SET_ID(ref, values[1])
+                        _SET_SYNC(ref, values[2])
+                        _SET_AFTER(ref, values[3])
+                        _SET_ARGS(ref, values[4])
+                        _SET_POSITIONAL(ref, values[5])
+                        _SET_LAZY(ref, (_ref_ranges, (value, k, col)))
+                        refs.append(ref)
+                    ref_end = (k, col + len(value))  # (where the reference ends: its own range is made when read)
+                else:
+                    return None
+                k += 1
+            if task_head is None or not refs:
+                return None
+            end_pos = new(Position, ref_end)
+            tasks.append(_scanned_task(task_head, task_at, refs, end_pos))
+            name, name_range, params = _scanned_head(head, number, 0)
+            start_pos = new(Position, (number, head.start(1)))
+            found.append(CompositeTask(name, file, new(Range, (start_pos, end_pos)), name_range, params, tuple(tasks)))
+        return tuple(found)
 
     def _blank_stray_lines(self, base: int) -> None:
         """Lines at the top level that start no item (`layout.Line.item` false). One that looks like
@@ -1127,7 +1235,12 @@ def _ref_values(value: str) -> tuple | None:
         return _ref_values_by_tokens(value)
     parts = value.split('"')
     last = len(parts) - 1
-    if last == 0 or last % 2:  # no string, or a quote left open
+    if last == 0:  # no string: `goTo(lat, lng):`
+        whole = _BETWEEN.get((3, 0, value)) or _between(3, 0, value)
+        if whole is _NOT_PLAIN or whole[0]:
+            return _ref_values_by_tokens(value)
+        return whole[4], None, whole[1], (), whole[2], whole[3]
+    if last % 2:  # a quote left open
         return _ref_values_by_tokens(value)
     head = _BETWEEN.get((0, 0, parts[0])) or _between(0, 0, parts[0])
     if head is _NOT_PLAIN:
@@ -1174,16 +1287,17 @@ _NOT_PLAIN = ("not plain",)
 
 def _between(kind: int, mode: int, text: str) -> tuple:
     """What the text between two strings of a reference (`kind` 1), before its first (0: with the name
-    and its '('), or after its last (2: with the ')' and ':' that end it) does, read token by token
+    and its '('), after its last (2: with the ')' and ':' that end it), or a whole reference without
+    strings (3) does, read token by token
     from the state `mode` as `_ref_values_by_tokens` reads it: (state after it, sync or None, numbers,
-    names); the name too for kind 0. _NOT_PLAIN when the whole text would not read as a reference."""
+    names); the name too for kinds 0 and 3. _NOT_PLAIN when the whole text would not read as a reference."""
     tokens = _REF_VALUE_TOKEN.findall(text)
     name, start = None, mode
-    if kind == 0:
+    if kind == 0 or kind == 3:
         if len(tokens) < 2 or tokens[1] != "(":
             return _BETWEEN.setdefault((kind, start, text), _NOT_PLAIN)
         name, tokens = tokens[0], tokens[2:]
-    elif kind == 2:
+    if kind == 2 or kind == 3:
         if len(tokens) < 2 or tokens[-2] != ")" or tokens[-1] != ":":
             return _BETWEEN.setdefault((kind, start, text), _NOT_PLAIN)
         tokens = tokens[:-2]

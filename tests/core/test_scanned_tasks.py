@@ -319,3 +319,70 @@ def test_the_reading_between_strings_is_taken():
     assert tdl_parser._ref_values.__wrapped__(value) == ("go", "i", 3, ("x", "y"), ("a", "2"), ("lat",))
     assert set(tdl_parser._BETWEEN) == {(0, 0, "go(lat, args=("), (1, 5, ", 2), after("), (1, 3, ", "),
                                         (1, 3, "), sync(3), id="), (2, 0, "):")}
+
+
+PLAIN_REF = st.sampled_from(['goTo(lat, lng):', 'pick("a", id="x"):', 'scan(sync(1), after("x")):  # c', 'wait():',
+                             'go( args = ( "a" , 2 ) ) :', 'go(args=("a", "b"), after("x", "y"), id="z"):',
+                             'go("q, r", 3, -1.5, x):', 'go(id="")  :', "go(args='s'):", 'go(sync(12)):'])
+
+
+@st.composite
+def plain_task_file(draw) -> str:
+    """Mostly what `_Builder._scan_task_file` reads (spaces, LF), and now and then a line it does not."""
+    unit = draw(st.sampled_from(["    ", "  ", " "]))
+    base = draw(st.sampled_from(["", "", "", "  ", " "]))
+    noisy = draw(st.integers(0, 3)) == 0  # then some lines are damaged, tabbed or misplaced
+    out = draw(st.sampled_from([[], [], ["# tasks"], ["", "  # c"], ["robot r:"], ["  x"]]) if noisy else
+               st.sampled_from([[], ["# tasks"], ["", "  # c"]]))
+    for _ in range(draw(st.integers(1, 4))):
+        out.append(base + (draw(header("compositeTask")) if noisy and draw(st.booleans()) else
+                           draw(st.sampled_from(["compositeTask c(lat, lng):", "compositeTask d():",
+                                                 "compositeTask e( a ,b , ) :"]))))
+        task_indent = base + (draw(st.sampled_from([unit, unit * 2, "", " "])) if noisy else unit)
+        for _ in range(draw(st.integers(0 if noisy else 1, 3))):
+            out.append(task_indent + (draw(header("task")) if noisy and draw(st.booleans()) else
+                                      draw(st.sampled_from(["task t():", "task u(a, b):"]))))
+            ref_indent = task_indent + (draw(st.sampled_from([unit, unit * 2, "", " "])) if noisy else
+                                        draw(st.sampled_from([unit, unit * 2])))
+            for _ in range(draw(st.integers(0 if noisy else 1, 3))):
+                indent = draw(st.one_of(st.just(ref_indent), INDENTS)) if noisy else ref_indent
+                out.append(indent + draw(st.one_of(PLAIN_REF, ref_line(), undamaged_ref_line()) if noisy else PLAIN_REF))
+                if draw(st.integers(0, 5)) == 0:
+                    out.append(draw(st.sampled_from(["", "   ", "# note", indent + "# note"] + (["x"] if noisy else []))))
+        if draw(st.booleans()):
+            out.append("")
+    return "\n".join(out) + draw(st.sampled_from(["\n", "", "\n# end", "\n   ", "\n\n"]))
+
+
+def _general(text: str):
+    tdl_parser._TASK_FILES = False
+    try:
+        return parse_document("t.tdl", text)
+    finally:
+        tdl_parser._TASK_FILES = True
+
+
+@SETTINGS
+@given(text=st.one_of(plain_task_file(), mixed_file()))
+def test_a_task_file_read_from_its_lines_is_the_one_read_the_general_way(text):
+    """parser._Builder._scan_task_file (no layout.split_lines, no lark) gives the document that the
+    general path (split lines, `_scan_composites`, lark for what is left) makes, or leaves it to it."""
+    fast, general = parse_document("t.tdl", text), _general(text)
+    assert fast == general
+    assert fast.diagnostics == general.diagnostics
+    _, slow = _both(text)  # and the token-by-token grammar's
+    assert fast == slow and fast.diagnostics == slow.diagnostics
+
+
+def test_a_plain_task_file_is_read_without_split_lines(monkeypatch):
+    from tdl_core import layout
+
+    text = ('# tasks\n\ncompositeTask c(lat, lng):\n    task t():\n        goTo(lat, lng, id="a"):\n\n'
+            '        scan():  # x\n    task u():\n        pick("b", after("a")):\ncompositeTask d():\n'
+            '  task v():\n      goTo(1, 2):\n')
+    general = _general(text)
+    monkeypatch.setattr(layout, "split_lines", lambda text: 1 / 0)
+    monkeypatch.setattr(tdl_parser, "_parse_fragment", lambda *a, **k: 1 / 0)
+    doc = parse_document("t.tdl", text)
+    assert doc == general and not doc.diagnostics and [c.name for c in doc.composite_tasks] == ["c", "d"]
+    assert [len(t.actions) for c in doc.composite_tasks for t in c.tasks] == [2, 1, 1]
