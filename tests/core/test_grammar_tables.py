@@ -124,3 +124,13 @@ def test_a_fresh_process_parses_without_building_the_grammar():
     proc = subprocess.run([sys.executable, "-c", SCRIPT.format(repo=str(REPO))], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_the_tables_are_package_data():
+    import fnmatch
+    import tomllib
+
+    data = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
+    globs = data["tool"]["setuptools"]["package-data"]["tdl_core"]
+    for cut in grammar_tables.VARIANTS:
+        assert any(fnmatch.fnmatch(parser.tables_name(cut), g) for g in globs), globs
