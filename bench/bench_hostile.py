@@ -83,7 +83,7 @@ def _cpu(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def lsp(kind: str, fraction: float, keystrokes: int) -> None:
+def lsp(kind: str, fraction: float, keystrokes: int, verbose: bool = False) -> None:
     import json
 
     from fuzz.lsp_raw import RawServer
@@ -151,6 +151,8 @@ def lsp(kind: str, fraction: float, keystrokes: int) -> None:
                   f"{open_wall:6.2f} s wall ({open_cpu:5.2f} s CPU, {len(m['params']['diagnostics'])} diagnostics); "
                   f"keystroke median {statistics.median(walls):6.0f} ms wall ({statistics.median(arrivals):4.0f} ms until "
                   f"its bytes arrived) / {statistics.median(cpus):4.0f} ms CPU, max {max(walls):6.0f} ms; peak RSS {hwm} MB")
+            if verbose:
+                print("    each keystroke, ms wall (CPU): " + ", ".join(f"{w:.0f} ({c:.0f})" for w, c in zip(walls, cpus)))
         finally:
             s.kill()
 
@@ -160,13 +162,15 @@ def main() -> int:
     ap.add_argument("--only", choices=["check", "lsp"])
     ap.add_argument("--fraction", type=float, default=1.0, help="size of the inputs (1.0: 5 MB / 200k lines)")
     ap.add_argument("--keystrokes", type=int, default=7)
+    ap.add_argument("--kind", choices=["valid", "errors"], help="the server on one document only")
+    ap.add_argument("-v", "--verbose", action="store_true", help="every keystroke's figures")
     args = ap.parse_args()
     if args.only != "lsp":
         check(args.fraction)
     if args.only != "check":
         print("tdl-lsp (stdio)")
-        for kind in ("valid", "errors"):
-            lsp(kind, args.fraction, args.keystrokes)
+        for kind in ("valid", "errors") if args.kind is None else (args.kind,):
+            lsp(kind, args.fraction, args.keystrokes, args.verbose)
     return 0
 
 

@@ -26,6 +26,8 @@ def shared_ends(old, new) -> tuple[int, int]:
     not overlap); what lies between them is what an edit changed. (Compared in C: map(is_) and
     indexOf, about 3x a Python loop on 60k robots.)"""
     n = min(len(old), len(new))
+    if old is new:
+        return n, 0
     try:
         i = operator.indexOf(map(operator.is_, old, new), False)
     except ValueError:
