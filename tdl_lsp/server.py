@@ -49,6 +49,9 @@ IDLE_GC_S = 2.0
 FULL_GC_S = 30.0
 # The next round of a large document's Python warnings (python_code.LINT_BUDGET_S) after a publish.
 LINT_AGAIN_S = 0.05
+# `settle` freezes without collecting when more objects than this were made since the last freeze
+# (a parse of a large document; a keystroke's publish makes a few thousand).
+SETTLE_COLLECT_MAX = 500_000
 
 
 class TdlServer(LanguageServer):
@@ -182,6 +185,14 @@ class TdlServer(LanguageServer):
         if isinstance(futures, dict):
             for key in [k for k, f in futures.items() if getattr(f, "done", lambda: False)()]:
                 del futures[key]
+        if gc.get_count()[0] > SETTLE_COLLECT_MAX:
+            # What was made since the last freeze is a large document's whole model (its first parse:
+            # millions of objects, allocated with the collector paused). Collecting them would traverse
+            # every one (about 2 s for 5 MB) while the user's first keystroke waits; they are long-lived,
+            # so they are frozen as they are, and the little cyclic garbage among them is left to the
+            # next full collection when idle (`idle_gc`).
+            gc.freeze()
+            return
         gc.collect()
         gc.freeze()
 
