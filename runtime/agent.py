@@ -12,6 +12,7 @@ here touches ROS, threads or the wall clock, so N agents on an in-memory bus wit
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from . import protocol as P
@@ -105,6 +106,9 @@ class Agent:
     pose: dict | None = None
     published: dict = field(default_factory=dict)
     incarnation: str = ""  # differs on every start of the robot's process
+    # whether the allocation library (numpy, scipy) is loaded: an auction closes only then, so that
+    # the first auction never blocks the robot (its heartbeats, its clock) on the import
+    library_ready: Callable[[], bool] = lambda: True
 
     def __post_init__(self) -> None:
         self.term = 0  # the highest term seen
@@ -266,6 +270,7 @@ class Agent:
             return
         self.term += 1
         self.leader = Auctioneer(self.name, self.term, self.timings, self.method, self.ledger, now)
+        self.leader.library_ready = self.library_ready
         out.append(Log("info", f"robot {self.name} is the auctioneer (term {self.term})"))
         live = self._live(now)
         for msg in self.requests:  # submits and cancels sent while there was no auctioneer
@@ -466,6 +471,8 @@ class Agent:
             state="busy" if self.state == "idle" and (job is not None or self.action_running) else self.state,
             role="leader" if self.leader is not None else "member",
             term=self.leader.term if self.leader is not None else self.term,
+            # the leader's allocation library: "loading" until the first auction can close
+            allocator=None if self.leader is None else ("ready" if self.library_ready() else "loading"),
             error=self.error,
             actions=[{"name": n, "parameters": list(p)} for n, p in self.actions.items()],
             position=None if self.position is None else {"lat": self.position[0], "lng": self.position[1]},

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 
 from . import protocol as P
 
@@ -48,6 +49,7 @@ class Auctioneer:
         self.ledger.update(term=term, leader=name)
         self.ledger["epoch"] = max(self.ledger["epoch"], term * EPOCHS_PER_TERM)
         self.auction_seq = 0
+        self.library_ready: Callable[[], bool] = lambda: True  # see Agent.library_ready
         self.auction: dict | None = None  # {"id", "items", "deadline", "bids": {robot: costs}, "invited"}
         self.outbox: list[tuple[str, str]] = []
         self.logs: list[tuple[str, str]] = []
@@ -526,6 +528,8 @@ class Auctioneer:
                                                        for it in items])))
 
     def _close(self, now: float, live: dict) -> None:
+        if not self.library_ready():
+            return  # the auction stays open (its bids kept) until the library is loaded: next tick
         import numpy as np
 
         from .allocation import CompositeTask, Robot, SubTask, allocate

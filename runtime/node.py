@@ -14,7 +14,8 @@ import uuid
 
 from . import protocol as P
 from .agent import Agent, CancelAction, Log, Publish, StartAction, Timings
-from .support import (ActionRunner, Context, Loaded, _shutdown, _spin, init_ros, lighten, make_executor, quiet,
+from .support import (ActionRunner, Context, Loaded, _shutdown, _spin, clock_off_executor, init_ros, lighten,
+                      make_executor, quiet,
                       report)
 
 
@@ -62,11 +63,13 @@ def odometry_to_geo(x: float, y: float, lat0: float, lng0: float) -> tuple[float
     return lat0 + y / m_per_deg, lng0 + x / (m_per_deg * math.cos(math.radians(lat0)))
 
 
-def _preload_allocation() -> None:
+def _preload_allocation(done: threading.Event) -> None:
     try:
         from . import allocation  # noqa: F401
     except Exception:  # reported when an auction needs it
         pass
+    finally:
+        done.set()
 
 
 class TaskAllocationNode:
@@ -98,9 +101,11 @@ class TaskAllocationNode:
         method = str(p("allocation_method", "default").value)
         self.static_position = list(p("position", [0.0, 0.0]).value)[:2]  # [lat, lng]; 0, 0 = unset
         self.geo_origin = list(p("geo_origin", [0.0, 0.0]).value)[:2]  # odometry (0, 0) is here
+        self._library = threading.Event()  # the allocation library loaded (see _tick)
         self.agent = Agent(module.ROBOT_NAME, {n: tuple(ps) for n, (_, ps) in module.ACTIONS.items()},
                            timings=t, method=method, package=module.PACKAGE,
-                           node_name=node.get_fully_qualified_name(), incarnation=uuid.uuid4().hex[:12])
+                           node_name=node.get_fully_qualified_name(), incarnation=uuid.uuid4().hex[:12],
+                           library_ready=self._library.is_set)
         self.drop = Dropper(node.get_logger())
         self.pubs = {}
         for topic, (latched, depth, sub_depth) in TOPICS.items():
@@ -118,7 +123,6 @@ class TaskAllocationNode:
         # the auctioneer's allocation (numpy, scipy: ~0.9 s of CPU to import) is loaded off the
         # executor by the leader and the robot that would lead next, so that neither the first
         # auction nor a failover waits for it; the other robots never import it
-        self._preloading = False
         self._preload_check = -math.inf
 
     def now(self) -> float:
@@ -175,11 +179,12 @@ class TaskAllocationNode:
                 self.agent.action_running = True  # until the worker thread really returns
                 self._timed_out_token = self.action_token
             self.apply(self.agent.tick(now))
-            if not self._preloading and now - self._preload_check >= 0.5:
+            if self._preload_check is not None and now - self._preload_check >= 0.5:
                 self._preload_check = now
                 if self.agent.may_lead(now):
-                    self._preloading = True
-                    threading.Thread(target=_preload_allocation, name="tdl-preload", daemon=True).start()
+                    self._preload_check = None  # started once
+                    threading.Thread(target=_preload_allocation, args=(self._library,), name="tdl-preload",
+                                     daemon=True).start()
 
     def _sense(self) -> None:
         """The robot's position for bidding: PublishedData lat/lng, else a `position` parameter."""
@@ -292,6 +297,7 @@ def run_task_allocation(module, args=None) -> int:
     init_ros(rclpy, args)
     node = rclpy.create_node("task_allocation", namespace=module.ROBOT_NAME)
     lighten(node)
+    clock_off_executor(node)
     executor = make_executor()
     executor.add_node(node)
     stopping = threading.Event()

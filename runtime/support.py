@@ -97,6 +97,74 @@ def newest(sub):
     return msg
 
 
+_CLOCK_THREADS: list = []  # (thread, stop event) of clock_off_executor, joined by _shutdown
+
+
+def clock_off_executor(node) -> int:
+    """Deliver `node`'s /clock (sim time) on a thread of its own instead of the executor.
+
+    rclpy's TimeSource subscribes to /clock and the executor delivers every message: at 50 Hz of
+    sim time that is one wake of the executor, with its wait set rebuilt, per message (0.6-1 ms of
+    CPU each, measured here), in every process of a simulated robot. This thread waits on the clock
+    alone, takes the newest message and hands it to TimeSource's own callback (0.27 ms a message);
+    the executor then wakes only when a timer is due or other work arrives (rcl wakes it when the
+    new time makes a timer ready). Returns how many subscriptions it moved (0: not on sim time, or
+    rclpy lacks what it needs, and the executor delivers /clock as before)."""
+    try:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    except ImportError:
+        return 0
+    subs = [s for s in node.subscriptions if s.topic_name == "/clock"]
+    if os.environ.get("TDL_CLOCK_THREAD") == "0":  # as rclpy does it (for comparisons: docs/sim.md)
+        return 0
+    if not subs or not hasattr(_rclpy, "WaitSet"):
+        return 0
+    context = node.context
+    for sub in subs:
+        group = on_demand_group()
+        group.add_entity(sub)
+        sub.callback_group = group
+    stop = threading.Event()
+
+    def run() -> None:
+        from contextlib import ExitStack
+
+        while context.ok() and not stop.is_set():
+            try:
+                with ExitStack() as held:  # the handles stay valid while the wait uses them
+                    held.enter_context(context.handle)
+                    for sub in subs:
+                        held.enter_context(sub.handle)
+                    wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
+                    while context.ok() and not stop.is_set():
+                        wait_set.clear_entities()
+                        for sub in subs:
+                            wait_set.add_subscription(sub.handle)
+                        wait_set.wait(50_000_000)  # ns: now and then, to see a shutdown
+                        for sub in subs:
+                            msg = newest(sub)
+                            if msg is not None:
+                                sub.callback(msg)
+            except Exception:  # shut down, or the node destroyed, meanwhile: give the clock back
+                for sub in subs:
+                    sub.callback_group = node.default_callback_group
+                if node.executor is not None:
+                    node.executor.wake()
+                return
+
+    thread = threading.Thread(target=run, name="tdl-clock", daemon=True)
+    _CLOCK_THREADS.append((thread, stop))
+    thread.start()
+    return len(subs)
+
+
+def _stop_clock_threads() -> None:
+    while _CLOCK_THREADS:
+        thread, stop = _CLOCK_THREADS.pop()
+        stop.set()
+        thread.join(0.5)
+
+
 def lighten(node) -> int:
     """Drop the QoS-event handlers rclpy gives its own entities of `node`, the /parameter_events
     publisher and the /clock subscription of sim time: their QoS is rclpy's, so the only events
@@ -569,6 +637,7 @@ def _shutdown(executor, node, rclpy, code: int = 0) -> None:
         executor.shutdown(timeout_sec=1.0)
     except Exception:
         pass
+    _stop_clock_threads()
     try:
         node.destroy_node()
     except Exception:
@@ -717,6 +786,7 @@ def run_node(module, node_name: str, args=None) -> int:
     init_ros(rclpy, args)
     node = rclpy.create_node(node_name, namespace=module.ROBOT_NAME)
     lighten(node)
+    clock_off_executor(node)
     executor = make_executor()
     executor.add_node(node)
     loaded = None

@@ -95,6 +95,7 @@ class Bridge:
         from std_msgs.msg import String
 
         self.robot_stamps: dict[str, float] = {}
+        self._gap_waits: dict[tuple, float] = {}  # (robot, time of its last command) -> wall s waited
         self.subs.append(node.create_subscription(String, "/tdl/robots", self.on_heartbeat, QoSProfile(
             depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)))
         arr = PoseArray()
@@ -144,13 +145,28 @@ class Bridge:
         stamps = [stamp for stamp, seen in self.robot_stamps.values() if wall - seen < DEAD_AFTER]
         return self.world.time - min(stamps) if stamps else 0.0
 
-    def controllers_behind(self, gap: float) -> bool:
+    GAP_PATIENCE = 1.0  # wall seconds the world waits, in all, for one gap of one robot's commands
+
+    def controllers_behind(self, gap: float, waited: float = 0.0) -> bool:
         """A robot that is driving (its last cmd_vel moves it, and is recent) has sent no new one for
-        more than `gap` sim seconds: its control loop has fallen behind the world's clock."""
+        more than `gap` sim seconds: its control loop has fallen behind the world's clock. `waited`
+        (wall s) is charged to each such robot's current gap; a robot that has been waited for
+        GAP_PATIENCE on one gap is stalled or dead, not slow, and is not waited for again until it
+        sends a command (its command then times out, as a base controller's would)."""
         from .world import CMD_TIMEOUT
 
         t = self.world.time
-        return any(gap < t - b.command_time <= CMD_TIMEOUT and any(b.command) for b in self.world.bodies.values())
+        behind = False
+        for name, b in self.world.bodies.items():
+            if gap < t - b.command_time <= CMD_TIMEOUT and any(b.command):
+                key = (name, b.command_time)
+                spent = self._gap_waits.get(key, 0.0) + waited
+                self._gap_waits[key] = spent
+                behind = behind or spent < self.GAP_PATIENCE
+        if len(self._gap_waits) > 4 * len(self.world.bodies):  # forget the gaps that have closed
+            current = {(n, b.command_time) for n, b in self.world.bodies.items()}
+            self._gap_waits = {k: v for k, v in self._gap_waits.items() if k in current}
+        return behind
 
     def on_cmd(self, name: str, m) -> None:
         self.received += 1
@@ -226,8 +242,9 @@ def main(argv=None) -> int:
     ap.add_argument("--max-lag", type=float, default=3.0,
                     help="wait while a robot's heartbeats are more than this many sim seconds behind (0: never)")
     ap.add_argument("--max-cmd-gap", type=float, default=0.15,
-                    help="wait (up to 50 ms of wall time per step) while a driving robot has sent no cmd_vel for "
-                         "this many sim seconds: its control loop keeps its real-time rate (0: never)")
+                    help="wait while a driving robot has sent no cmd_vel for this many sim seconds, so its "
+                         "control loop keeps its real-time rate; a robot waited for 1 s of wall time on one "
+                         "gap is stalled, not slow, and is not waited for (0: never wait)")
     args = ap.parse_args(argv)
     config = json.loads(Path(args.world).read_text())
 
@@ -257,7 +274,7 @@ def main(argv=None) -> int:
     bridge = Bridge(world, node)
     print(f"[sim] world of {len(world.bodies)} robot(s): {', '.join(world.bodies)}; "
           f"speed {'max' if args.speed <= 0 else args.speed}", flush=True)
-    start, loop, waited, direct, cmd_waits = time.monotonic(), 0, 0, True, 0
+    start, loop, waited, direct, cmd_wait_wall = time.monotonic(), 0, 0, True, 0.0
     try:
         while not stop["now"] and (args.duration <= 0 or world.time < args.duration):
             if not direct or loop % 25 == 0:  # services and the rest through the executor, now and then
@@ -272,12 +289,16 @@ def main(argv=None) -> int:
                 time.sleep(0.002)
                 continue
             if args.max_cmd_gap > 0 and bridge.controllers_behind(args.max_cmd_gap):
-                until = time.monotonic() + 0.05  # a controller that stalls longer is slow, not waited for
-                while time.monotonic() < until and bridge.controllers_behind(args.max_cmd_gap):
+                waited_from = time.monotonic()
+                while True:
                     time.sleep(0.0005)
                     if not (direct and bridge.drain()):
                         executor.spin_once(timeout_sec=0)
-                    cmd_waits += 1
+                    now = time.monotonic()
+                    cmd_wait_wall += now - waited_from
+                    if not bridge.controllers_behind(args.max_cmd_gap, now - waited_from):
+                        break
+                    waited_from = now
             world.step(CONTROL_DT)
             loop += 1
             bridge.publish(loop)
@@ -291,7 +312,7 @@ def main(argv=None) -> int:
         wall = time.monotonic() - start
         print(f"[sim] {world.time:.1f} s of sim time in {wall:.1f} s: real-time factor "
               f"{world.time / max(wall, 1e-9):.1f} (waited {waited * 0.002:.1f} s for robots to catch up, "
-              f"{cmd_waits * 0.0005:.1f} s for control loops)", flush=True)
+              f"{cmd_wait_wall:.1f} s for control loops)", flush=True)
         if args.record is not None:
             write_record(world, args.record)
         node.destroy_node()

@@ -101,7 +101,6 @@ class Processes:
 
 
 def run(args) -> int:
-    from runtime import protocol as P
     from tdl_cli.mission import MissionFileError, load_tasks, make_submit, read_mission_file, settled
 
     if args.timeout is None and args.mission:
@@ -198,11 +197,12 @@ def run(args) -> int:
         client = SimClient()
         # every robot idle and placed (its gps node's lat/lng reached its bids): the first auction
         # then sees where everyone is, and the same seed gives the same assignments
-        ok = client.wait(lambda: client.sim_time() > 0 and len(client.placed()) == len(robots),
-                         max(120.0, 10.0 * len(robots)))  # 20 robots' 40 processes start slowly on 2 cores
+        ok = client.wait(lambda: client.sim_time() > 0 and len(client.placed()) == len(robots)
+                         and client.allocator_ready(), max(120.0, 10.0 * len(robots)))  # 20 robots' 40 processes start slowly on 2 cores
         if not ok:
             print(f"tdl sim: the robots did not come up (idle: {', '.join(sorted(client.idle())) or 'none'}; "
-                  f"with a position: {', '.join(sorted(client.placed())) or 'none'})",
+                  f"with a position: {', '.join(sorted(client.placed())) or 'none'}; "
+                  f"an auctioneer ready to allocate: {'yes' if client.allocator_ready() else 'no'})",
                   file=sys.stderr)
             return 1
         settle = client.sim_time() + 3 * beat  # every robot's latest beat reached the auctioneer too
@@ -346,8 +346,13 @@ class SimClient:
 
         self.P, self.rclpy, self.String = P, rclpy, String
         rclpy.init()
-        self.node = rclpy.create_node(f"tdl_sim_client_{os.getpid()}",
+        from runtime.support import lighten, make_executor, on_demand_group
+
+        self.node = rclpy.create_node(f"tdl_sim_client_{os.getpid()}", start_parameter_services=False,
                                       parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        lighten(self.node)
+        self.executor = make_executor()  # its own, with the node added once (rclpy.spin_once adds and
+        self.executor.add_node(self.node)  # removes it from the global executor at every call)
         self.ledger = None
         self.robots: dict[str, dict] = {}
         self.delivered = 0  # messages taken (see _drain)
@@ -358,12 +363,21 @@ class SimClient:
             self.node.create_subscription(String, topic, lambda m, t=topic: self._on(t, m.data), _qos(latched, sub_depth))
         from nav_msgs.msg import Odometry
 
-        self.ball = None
-        self.node.create_subscription(Odometry, "/sim/ball", self._on_ball, 10)
+        self._ball = None
+        self._ball_sub = self.node.create_subscription(Odometry, "/sim/ball", self._on_ball, 1,
+                                                       callback_group=on_demand_group())  # read when shown
+
+    @property
+    def ball(self):
+        from runtime.support import newest
+
+        m = newest(self._ball_sub)
+        if m is not None:
+            self._on_ball(m)
+        return self._ball
 
     def _on_ball(self, m) -> None:
-        self.delivered += 1
-        self.ball = (m.pose.pose.position.x, m.pose.pose.position.y)
+        self._ball = (m.pose.pose.position.x, m.pose.pose.position.y)
 
     def _on(self, topic: str, text: str) -> None:
         self.delivered += 1
@@ -382,6 +396,12 @@ class SimClient:
 
     def idle(self) -> set[str]:
         return {n for n, hb in self.robots.items() if hb["state"] == "idle"}
+
+    def allocator_ready(self) -> bool:
+        """A leader is elected and its allocation library is loaded (a mission submitted earlier
+        waits for it in sim time: seconds of it, unpaced, with the import counted as mission time)."""
+        return any(hb.get("role") == "leader" and hb.get("allocator", "ready") == "ready"
+                   for hb in self.robots.values())
 
     def placed(self) -> set[str]:
         return {n for n, hb in self.robots.items() if hb["state"] == "idle" and hb.get("position")}
@@ -404,7 +424,7 @@ class SimClient:
         clock = self.node.get_clock()
         for _ in range(10_000):  # rclpy's executor yields every callback one wait made ready
             before = (self.delivered, clock.now().nanoseconds)
-            self.rclpy.spin_once(self.node, timeout_sec=0)
+            self.executor.spin_once(timeout_sec=0)
             if (self.delivered, clock.now().nanoseconds) == before:
                 return  # nothing was waiting
 

@@ -27,7 +27,7 @@ import threading
 import time
 import traceback
 
-from runtime.support import lighten, make_executor
+from runtime.support import _stop_clock_threads, clock_off_executor, lighten, make_executor
 
 
 def _say(text: str) -> None:
@@ -96,6 +96,7 @@ class Container:
                 f"tdl_container_{os.getpid()}", start_parameter_services=False,
                 parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
             lighten(self.clock_node)
+            clock_off_executor(self.clock_node)  # /clock on its own thread, not a wake of the executor
             self.executor.add_node(self.clock_node)
         source.detach_node()  # drops the node's own /clock subscription; its clock stays on ROS time
         self.clock_node._time_source.attach_clock(node.get_clock())
@@ -166,6 +167,7 @@ class Container:
             self.executor.shutdown(timeout_sec=1.0)
         except Exception:
             pass
+        _stop_clock_threads()
         for node in [loaded.node for _, loaded in self.loaded] + [self.clock_node]:
             try:
                 if node is not None:

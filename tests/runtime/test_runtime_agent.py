@@ -410,3 +410,25 @@ def test_only_the_leader_and_its_successor_may_lead_and_load_the_allocation_libr
     bus.run(bus.now + 6.0)
     assert bus.leaders() == ["r1"]  # the successor took over, and the next successor is ready
     assert {n for n, a in bus.agents.items() if n not in bus.dead and a.may_lead(bus.now)} == {"r1", "r2"}
+
+
+def test_an_auction_waits_for_the_allocation_library_without_blocking_the_robot():
+    """The leader's allocation library (scipy) may still be loading when the first auction is due:
+    the auction stays open, with its bids, and closes once it is loaded; meanwhile the leader keeps
+    beating, so nobody declares it lost and no award is made on a stale clock."""
+    bus = Bus()
+    loaded = {"now": False}
+    for i, name in enumerate(("r0", "r1")):
+        bus.add(name, MOVE, (60.0 + 0.001 * i, 5.0))
+    bus.agents["r0"].library_ready = lambda: loaded["now"]
+    bus.run(bus.now + 3.0)
+    assert bus.leaders() == ["r0"]
+    bus.submit(submit_text("m", {"Solo": SOLO}, [{"id": "c", "name": "Solo", "lat": 60.0, "lng": 5.0}]))
+    bus.run(bus.now + 4 * bus.timings.lost)  # far past the bid window and any ack timeout
+    assert bus.leaders() == ["r0"]  # still leading: it kept beating
+    assert bus.mission("m")["composites"][0]["status"] == "queued"
+    assert not [t for _, _, _, t in bus.log if "award" in t]
+    loaded["now"] = True
+    bus.run(bus.now + 30, stop=finished("m"))
+    assert bus.mission("m")["status"] == "completed"
+    assert not [t for _, _, _, t in bus.log if "unacknowledged" in t or "stepping down" in t]

@@ -51,3 +51,65 @@ def test_rclpys_own_entities_lose_their_event_handlers_and_the_robots_keep_their
     assert out["dropped"] >= 2 and out["after"] == out["before"] - out["dropped"]
     assert out["kept"]["/parameter_events"] == 0 and out["kept"]["/clock"] == 0
     assert out["kept"]["/cmd_vel"] >= 1  # a robot's own publisher keeps its incompatible-QoS warnings
+
+
+CLOCK_SCRIPT = r"""
+import json, time
+import rclpy
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from runtime.support import _stop_clock_threads, clock_off_executor, lighten, make_executor, newest, on_demand_group
+from nav_msgs.msg import Odometry
+
+rclpy.init()
+node = rclpy.create_node("clock_probe", parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+lighten(node)
+moved = clock_off_executor(node)
+source = rclpy.create_node("clock_source")
+clock = source.create_publisher(Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+odom = source.create_publisher(Odometry, "/probe/odom", 10)
+seen = node.create_subscription(Odometry, "/probe/odom", lambda m: delivered.append(m), 1,
+                                callback_group=on_demand_group())
+delivered, fired, spins = [], [], 0
+node.create_timer(0.1, lambda: fired.append(node.get_clock().now().nanoseconds))  # 10 Hz of sim time
+executor = make_executor()
+executor.add_node(node)
+time.sleep(1.0)  # discovery
+for i in range(1, 101):  # 2 s of sim time in steps of 20 ms
+    msg = Clock()
+    msg.clock.sec, msg.clock.nanosec = divmod(i * 20_000_000, 1_000_000_000)
+    clock.publish(msg)
+    o = Odometry(); o.pose.pose.position.x = float(i); odom.publish(o)
+    end = time.monotonic() + 0.01
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.002)
+        spins += 1
+for _ in range(50):
+    executor.spin_once(timeout_sec=0.01)
+last = newest(seen)
+now = node.get_clock().now().nanoseconds
+_stop_clock_threads()
+executor.shutdown()
+node.destroy_node(); source.destroy_node(); rclpy.shutdown()
+print(json.dumps({"moved": moved, "now": now, "fired": len(fired), "delivered": len(delivered),
+                  "newest_x": last.pose.pose.position.x if last is not None else None}))
+"""
+
+
+def test_the_clock_is_delivered_off_the_executor_and_on_demand_subscriptions_are_taken_when_read():
+    """clock_off_executor: sim time still follows /clock and timers on it still fire, but the
+    executor never runs the /clock subscription; a subscription of on_demand_group() is never
+    delivered by the executor and `newest` takes its latest message."""
+    problem = rclpy_problem()
+    if problem:
+        pytest.skip(f"ROS 2 test skipped: {problem}")
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_DOMAIN_ID=str(random.randint(1, 101)))
+    r = subprocess.run([sys.executable, "-c", CLOCK_SCRIPT], env=env, capture_output=True, text=True, timeout=90)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["moved"] == 1
+    assert out["now"] == 2_000_000_000  # the last /clock message: 2 s of sim time
+    assert 15 <= out["fired"] <= 20  # a 10 Hz timer on sim time over 2 s (the first ticks may precede discovery)
+    assert out["delivered"] == 0 and out["newest_x"] == 100.0
