@@ -11,7 +11,10 @@
   every robot in one process); RTF of the mission (sim seconds / wall seconds from submit to
   completion, as tdl sim prints it) and of the whole run (as the bridge reports it, start-up included);
 - the demo mission (examples/football/mission.json, 4 robots): wall time of `tdl sim` from start
-  to exit, and the sim time the mission took.
+  to exit, and the sim time the mission took;
+- CPU per sim second of the mission (from "robots ready" to its completion), every process of the
+  run and the bridge alone (its loop is the serial part): unlike the RTF, this hardly depends on
+  what else the machine runs, so it is the figure to compare runs by.
 
 With 20 robots the project is made of 5 copies of each football robot, and the mission is ten
 Entertain_Humans (every robot drives and spins). Targets (issue 9): RTF >= 8 with 4 robots, >= 3
@@ -88,17 +91,58 @@ def full_run(project: Path, mission: Path, build: Path, speed: float, hosting: l
     subprocess.run([*TDL, "launch", str(build), "--dry-run"], env=env, capture_output=True, check=True)
     t = time.monotonic()
     record = build / "record"
-    r = subprocess.run([*TDL, "sim", str(project), "--mission", str(mission), "--build", str(build), "--speed",
-                        str(speed), "--timeout", "600", "--no-web", "--record", str(record), *hosting], env=env,
-                       capture_output=True, text=True, timeout=1800)
+    proc = subprocess.Popen([*TDL, "sim", str(project), "--mission", str(mission), "--build", str(build), "--speed",
+                             str(speed), "--timeout", "600", "--no-web", "--record", str(record), *hosting],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines, marks = [], {}
+    for line in proc.stdout:  # CPU of every process at the mission's start and end (/proc, Linux)
+        lines.append(line)
+        stamp = re.match(r"\[t=\s*([\d.]+)s\]", line)
+        if stamp and "robots ready" in line:
+            marks["start"] = (float(stamp.group(1)), tree_cpu(proc.pid))
+        elif stamp and "completed in" in line and "mission" in line:
+            marks["end"] = (float(stamp.group(1)), tree_cpu(proc.pid))
+    proc.wait(timeout=1800)
     wall = time.monotonic() - t
-    out = r.stdout + r.stderr
+    out = "".join(lines)
     rtf = re.findall(r"s of sim time in [\d.]+ s: real-time factor ([\d.]+)", out)
     took = re.findall(r"completed in ([\d.]+) s of sim time \(([\d.]+) s wall: real-time factor ([\d.]+)\)", out)
     nan = float("nan")
-    return {"code": r.returncode, "wall": wall, "rtf": float(rtf[-1]) if rtf else nan,
+    cpu = bridge = nan
+    if "start" in marks and "end" in marks and marks["end"][0] > marks["start"][0]:
+        (t0, c0), (t1, c1) = marks["start"], marks["end"]
+        spent = {pid: c1[pid][1] - c0.get(pid, (None, 0.0))[1] for pid in c1}
+        cpu = 1000 * sum(spent.values()) / (t1 - t0)
+        bridge = 1000 * sum(v for pid, v in spent.items() if "sim.bridge" in c1[pid][0]) / (t1 - t0)
+    return {"code": proc.returncode, "wall": wall, "rtf": float(rtf[-1]) if rtf else nan,
             "mission_sim_s": float(took[-1][0]) if took else nan, "mission_rtf": float(took[-1][2]) if took else nan,
-            "tail": out[-1500:], "final": final_poses(record)}
+            "cpu_ms_per_sim_s": cpu, "bridge_ms_per_sim_s": bridge, "tail": out[-1500:], "final": final_poses(record)}
+
+
+def tree_cpu(root: int) -> dict[int, tuple[str, float]]:
+    """pid -> (command line, CPU seconds so far) of `root` and its descendants, from /proc."""
+    tick = os.sysconf("SC_CLK_TCK")
+    children: dict[int, list[int]] = {}
+    stats: dict[int, list[str]] = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = Path(f"/proc/{d}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            stats[int(d)] = fields
+            children.setdefault(int(fields[1]), []).append(int(d))
+    out, todo = {}, [root]
+    while todo:
+        pid = todo.pop()
+        todo += children.get(pid, [])
+        if pid in stats:
+            try:
+                cmd = Path(f"/proc/{pid}/cmdline").read_text().replace("\0", " ")
+            except OSError:
+                cmd = ""
+            out[pid] = (cmd, (int(stats[pid][11]) + int(stats[pid][12])) / tick)
+    return out
 
 
 def final_poses(record: Path) -> dict:
@@ -148,6 +192,8 @@ def main() -> int:
                 rows.append((n, mode, "whole run RTF (bridge, with start-up)", r["rtf"], ""))
                 rows.append((n, mode, "mission RTF / physics alone", r["mission_rtf"] / base, ""))
                 rows.append((n, mode, "mission, sim seconds", r["mission_sim_s"], ""))
+                rows.append((n, mode, "CPU ms per sim second, all processes", r["cpu_ms_per_sim_s"], ""))
+                rows.append((n, mode, "CPU ms per sim second, the bridge", r["bridge_ms_per_sim_s"], ""))
                 rows.append((n, mode, "tdl sim, wall seconds (build to exit)", r["wall"], "<= 60" if n == 4 else ""))
                 rows.append((n, mode, "load average at start (1 min)", load, ""))
                 if reference is not None and reference["final"] and r["final"]:
