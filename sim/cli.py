@@ -33,9 +33,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--world", metavar="FILE", help="robot kinds and start poses (default: PROJECT/sim.json)")
     p.add_argument("--build", metavar="DIR", help="where to build (default: build/sim-<project>)")
     p.add_argument("--gui", action="store_true", help="open PyBullet's window")
-    p.add_argument("--speed", type=float, default=5.0, metavar="X",
-                   help="sim time per real second, at most (default 5; 0: unpaced). Either way the world waits "
-                        "for a robot whose clock falls behind, so its control loops stay as at real time")
+    p.add_argument("--speed", type=float, default=0.0, metavar="X",
+                   help="sim time per real second, at most (default 0: as fast as the robots keep up; 1: real "
+                        "time). Either way the world waits for a robot whose clock or control loop falls "
+                        "behind, so its control loops run as at real time")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the world (default 0)")
     p.add_argument("--record", metavar="DIR", help="write the timeline (JSON lines) and trajectories (CSV) here")
     p.add_argument("--robots", nargs="+", metavar="ROBOT", help="simulate only these robots of the project")
