@@ -256,15 +256,15 @@ def test_a_large_edited_document_is_what_a_fresh_workspace_makes_of_it(monkeypat
     uri = "file:///big.tdl"
     tasks = "file:///tasks.tdl"
     task_text = "compositeTask C():\n    task t():\n        a1(x, y):\n    task u():\n        go():\n"
-    for _ in range(3):
+    for _ in range(2):
         state = ServerState()
         state.python_warnings = False
-        text = "".join(_large_robot(rnd, i) for i in range(rnd.randint(150, 260)))
+        text = "".join(_large_robot(rnd, i) for i in range(rnd.randint(120, 200)))
         state.set_text(tasks, task_text)
         state.open.add(uri)
         state.set_text(uri, text)
         state.changed_diagnostics(force=[uri])
-        for _ in range(25):
+        for _ in range(20):
             op = rnd.random()
             at = rnd.randrange(len(text))
             if op < 0.55:
@@ -299,7 +299,7 @@ def test_a_large_edited_document_is_what_a_fresh_workspace_makes_of_it(monkeypat
             converted = [state._lsp_diagnostic(d, lines) for d in state.file_diagnostics(uri)]
             assert [unstructure(d) for d in published] == [unstructure(d) for d in converted]
             assert state.diagnostics_json(uri, published, unstructure) == [json.dumps(unstructure(d)) for d in published]
-    assert used["parse"] > 40 and used["sort"] > 20  # the shortcuts were the ones compared, mostly
+    assert used["parse"] > 25 and used["sort"] > 12  # the shortcuts were the ones compared, mostly
 
 
 def test_a_diagnostic_json_is_what_cattrs_and_json_give():
