@@ -17,6 +17,18 @@ from ros_team import rclpy_problem
 pytestmark = [pytest.mark.ros]
 REPO = Path(__file__).resolve().parents[2]
 
+def run_probe(script: str, timeout: float) -> dict:
+    """Run `script` in a fresh interpreter on its own ROS domain; its last line of output, as JSON."""
+    problem = rclpy_problem()
+    if problem:
+        pytest.skip(f"ROS 2 test skipped: {problem}")
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_DOMAIN_ID=str(random.randint(1, 101)))
+    r = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=timeout)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 SCRIPT = r"""
 import json
 import rclpy
@@ -40,14 +52,7 @@ print(json.dumps({"before": before, "dropped": dropped, "after": after, "kept": 
 
 
 def test_rclpys_own_entities_lose_their_event_handlers_and_the_robots_keep_theirs():
-    problem = rclpy_problem()
-    if problem:
-        pytest.skip(f"ROS 2 test skipped: {problem}")
-    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_DOMAIN_ID=str(random.randint(1, 101)))
-    r = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout.strip().splitlines()[-1])
+    out = run_probe(SCRIPT, timeout=60)
     assert out["dropped"] >= 2 and out["after"] == out["before"] - out["dropped"]
     assert out["kept"]["/parameter_events"] == 0 and out["kept"]["/clock"] == 0
     assert out["kept"]["/cmd_vel"] >= 1  # a robot's own publisher keeps its incompatible-QoS warnings
@@ -101,14 +106,7 @@ def test_the_clock_is_delivered_off_the_executor_and_on_demand_subscriptions_are
     """clock_off_executor: sim time still follows /clock and timers on it still fire, but the
     executor never runs the /clock subscription; a subscription of on_demand_group() is never
     delivered by the executor and `newest` takes its latest message."""
-    problem = rclpy_problem()
-    if problem:
-        pytest.skip(f"ROS 2 test skipped: {problem}")
-    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_DOMAIN_ID=str(random.randint(1, 101)))
-    r = subprocess.run([sys.executable, "-c", CLOCK_SCRIPT], env=env, capture_output=True, text=True, timeout=90)
-    assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout.strip().splitlines()[-1])
+    out = run_probe(CLOCK_SCRIPT, timeout=90)
     assert out["moved"] == 1
     assert out["now"] == 2_000_000_000  # the last /clock message: 2 s of sim time
     assert 15 <= out["fired"] <= 20  # a 10 Hz timer on sim time over 2 s (the first ticks may precede discovery)
