@@ -287,6 +287,29 @@ class Context:
             finally:
                 self._deadlines.pop(key, None)
 
+    def _fresh_clock(self, wall_timeout: float = 0.2) -> None:
+        """On sim time, wait for the next update of the node clock (at most `wall_timeout` s of wall
+        time): a process that was descheduled while the world ran on may hold a clock that is behind,
+        and an action measuring a duration from `tdl.now()` (drive for 1 s) would then end as soon as
+        the clock caught up, before the world moved. The update is the newest /clock, so the action
+        starts on the world's time. A no-op on wall time."""
+        if not self._sim_time():
+            return
+        self._watch_clock()
+        before = self.now()
+        with self._clock_changed:
+            key = threading.get_ident()
+            self._deadlines[key] = before  # any update past `before` wakes this waiter
+            try:
+                end = time.monotonic() + wall_timeout
+                while self.now() <= before and not self._cancel.is_set():
+                    left = end - time.monotonic()
+                    if left <= 0:
+                        return
+                    self._clock_changed.wait(left)
+            finally:
+                self._deadlines.pop(key, None)
+
     def _watch_clock(self) -> None:
         if self._jump is not None or self.node is None:
             return
@@ -557,6 +580,7 @@ class ActionRunner:
                                    f"with {self.current!r}")
             self.current = name
         self.context._begin_action()
+        self.context._fresh_clock()
         try:
             return function(*args)
         finally:

@@ -111,3 +111,62 @@ def test_the_clock_is_delivered_off_the_executor_and_on_demand_subscriptions_are
     assert out["now"] == 2_000_000_000  # the last /clock message: 2 s of sim time
     assert 15 <= out["fired"] <= 20  # a 10 Hz timer on sim time over 2 s (the first ticks may precede discovery)
     assert out["delivered"] == 0 and out["newest_x"] == 100.0
+
+
+FRESH_SCRIPT = r"""
+import json, threading, time
+import rclpy
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from runtime.support import Context, _stop_clock_threads, clock_off_executor, make_executor
+
+rclpy.init()
+node = rclpy.create_node("fresh_probe", parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+clock_off_executor(node)
+source = rclpy.create_node("clock_source")
+pub = source.create_publisher(Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+ctx = Context("probe")
+ctx.attach(node)
+executor = make_executor()
+executor.add_node(node)
+spinning = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.01) for _ in range(400)], daemon=True)
+spinning.start()
+
+def tick(seconds):
+    m = Clock()
+    m.clock.sec = seconds
+    pub.publish(m)
+
+for _ in range(100):  # discovery, then the clock at 1 s
+    tick(1)
+    time.sleep(0.02)
+    if ctx.now() == 1.0:
+        break
+seen = {}
+def late():  # the world moves on to 5 s while the robot's clock still says 1 s
+    time.sleep(0.05)
+    tick(5)
+threading.Thread(target=late, daemon=True).start()
+t = time.monotonic()
+ctx._fresh_clock(wall_timeout=10.0)
+seen["after"] = ctx.now()
+seen["waited"] = time.monotonic() - t
+t = time.monotonic()
+ctx._fresh_clock(wall_timeout=0.1)  # no update comes: gives up after its timeout
+seen["gave_up_after"] = time.monotonic() - t
+spinning.join()
+_stop_clock_threads()
+executor.shutdown()
+node.destroy_node(); source.destroy_node(); rclpy.shutdown()
+print(json.dumps(seen))
+"""
+
+
+def test_an_action_starts_on_the_worlds_time_after_a_fresh_clock_update():
+    """Context._fresh_clock (run before every action on sim time) returns after the next /clock
+    update, so an action that measures a duration from tdl.now() starts on the world's time, not on
+    a clock its process had not updated yet; without an update it gives up after its timeout."""
+    out = run_probe(FRESH_SCRIPT, timeout=60)
+    assert out["after"] == 5.0 and out["waited"] < 9.0  # woken by the update, not by its timeout
+    assert out["gave_up_after"] >= 0.09
