@@ -92,24 +92,11 @@ def lsp(kind: str, fraction: float, keystrokes: int, verbose: bool = False) -> N
         """Each message's dict also holds when its bytes had arrived ("_arrived"), before this
         client's json.loads (about 0.25 s for the 10.8 MB of 60k diagnostics: the client's cost)."""
 
-        def _read(self) -> None:
-            out = self.proc.stdout
-            while True:
-                length = None
-                while True:
-                    line = out.readline()
-                    if not line:
-                        self.messages.put(None)
-                        return
-                    if line == b"\r\n":
-                        break
-                    if line.lower().startswith(b"content-length:"):
-                        length = int(line.split(b":")[1])
-                body = out.read(length)
-                arrived = time.perf_counter()
-                msg = json.loads(body)
-                msg["_arrived"] = arrived
-                self.messages.put(msg)
+        def _deliver(self, body: bytes) -> None:
+            arrived = time.perf_counter()
+            msg = json.loads(body)
+            msg["_arrived"] = arrived
+            self.messages.put(msg)
 
     for label, f in (("baseline 1/10", fraction / 10), ("", fraction)):
         text = (hostile.valid_file(max(1, int(7_400 * f)), 10) if kind == "valid"

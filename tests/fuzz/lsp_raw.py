@@ -39,7 +39,11 @@ class RawServer:
                     break
                 if line.lower().startswith(b"content-length:"):
                     length = int(line.split(b":")[1])
-            self.messages.put(json.loads(out.read(length)))
+            self._deliver(out.read(length))
+
+    def _deliver(self, body: bytes) -> None:
+        """One message's body, as read: decoded and queued (a benchmark stamps it first)."""
+        self.messages.put(json.loads(body))
 
     def send(self, data: bytes) -> None:
         self.proc.stdin.write(data)
