@@ -55,6 +55,7 @@ _lock = threading.Lock()
 _SKELETON = True  # parse code blocks' last lines only (layout.skeleton); False for tests
 _FAST_REFS = True  # lex well-formed reference and header lines as one token each; False for tests
 _TASK_FILES = True  # a task file of regular shape read line by line from its text (_Builder._scan_task_file); False for tests
+_ROBOT_FILES = True  # robots of regular shape read line by line too (_Builder._scan_robot); False for tests
 _RECOVERY_SHORTCUTS = True  # error recovery: no lark for what it would read without a doubt; False for tests
 _FAST_ONLY = frozenset({"REF_LINE", "SA_LINE", "COMPOSITE_LINE", "TASK_LINE", "SA_SKIP"})  # never in a message
 _CUT_ALTERNATIVE = re.compile(r"^[ \t]*\| SA_SKIP\b.*$", re.M)
@@ -364,10 +365,10 @@ class _Builder:
 
     # ----- parsing with recovery
     def parse(self) -> Document:
-        if _FAST_REFS and _TASK_FILES and "compositeTask" in self.text:
+        if _FAST_REFS and _TASK_FILES and ("compositeTask" in self.text or "robot" in self.text):
             whole = self._scan_task_file()
             if whole is not None:
-                return Document(self.file, self.source, (), whole, ())
+                return Document(self.file, self.source, *whole)
         robots: list[Robot] = []
         composites: list[CompositeTask] = []
         base = layout.document_base(self.lines)
@@ -496,14 +497,16 @@ class _Builder:
                                                          name_range, params, tuple(tasks))))
         return found
 
-    def _scan_task_file(self) -> tuple[CompositeTask, ...] | None:
-        """A document of nothing but composite tasks that `_scan_composites` reads (a task file), in a
-        text without tabs, form feeds or CRs: its composite tasks, read from the text's lines as they
-        are (no `layout.split_lines`: for such a text a line's indentation is its leading spaces, and
-        the line patterns read nothing outside the line); None for any other document, which the
-        general path then reads. What it returns is what `parse` makes of the document the general
-        way: `_scan_composites` finds every block, nothing is left for lark, nothing is reported
-        (tests/core/test_scanned_tasks.py compares both on random documents)."""
+    def _scan_task_file(self) -> tuple[tuple[Robot, ...], tuple[CompositeTask, ...], tuple[Diagnostic, ...]] | None:
+        """A document of nothing but composite tasks that `_scan_composites` reads (a task file) and
+        robots of the regular shape `_scan_robot` reads, in a text without tabs, form feeds or CRs:
+        its robots, composite tasks and diagnostics, read from the text's lines as they are (no
+        `layout.split_lines`: for such a text a line's indentation is its leading spaces, and the line
+        patterns read nothing outside the line); None for any other document, which the general path
+        then reads. What it returns is what `parse` makes of the document the general way: for a
+        composite task, `_scan_composites` finds every block, nothing is left for lark, nothing is
+        reported; a robot is what the whole-file parse or the error recovery builds of it
+        (tests/core/test_scanned_tasks.py and test_scanned_robots.py compare both on random documents)."""
         text = self.text
         if "\t" in text or "\f" in text or "\r" in text:
             return None
@@ -511,6 +514,9 @@ class _Builder:
         n = len(raw)
         comp_re, task_re, ref_re = _line_patterns()
         found: list[CompositeTask] = []
+        robots: list[Robot] = []
+        diagnostics: list[Diagnostic] = []
+        plain = None  # whether the text holds none of the characters `_scan_robot` leaves to the general path
         file = self.file
         new = tuple.__new__
         ref_end = (0, 0)
@@ -526,10 +532,21 @@ class _Builder:
             k += 1
         if base is None:
             return None
-        while k < n:  # k: a top-level line, the header of a composite task
-            head = comp_re.match(raw[k])
-            if head is None or len(raw[k]) - len(raw[k].lstrip(" ")) != base:
+        while k < n:  # k: a top-level line, the header of a composite task or of a robot
+            if len(raw[k]) - len(raw[k].lstrip(" ")) != base:
                 return None
+            head = comp_re.match(raw[k])
+            if head is None:
+                if not (_ROBOT_FILES and _RECOVERY_SHORTCUTS and _SKELETON):  # (the plain paths, for tests)
+                    return None
+                if plain is None:
+                    plain = _ODD_CHARACTER.search(text) is None
+                robot = self._scan_robot(raw, k, base, diagnostics) if plain else None
+                if robot is None:
+                    return None
+                robots.append(robot[0])
+                k = robot[1]
+                continue
             number = k
             tasks: list[Task] = []
             w1 = w2 = None
@@ -592,7 +609,124 @@ class _Builder:
             name, name_range, params = _scanned_head(head, number, 0)
             start_pos = new(Position, (number, head.start(1)))
             found.append(CompositeTask(name, file, new(Range, (start_pos, end_pos)), name_range, params, tuple(tasks)))
-        return tuple(found)
+        return tuple(robots), tuple(found), tuple(diagnostics)
+
+    def _scan_robot(self, raw: list[str], k: int, base: int, diagnostics: list[Diagnostic]) -> tuple[Robot, int] | None:
+        """The robot whose header is line `k` of `raw` (the text's lines; the header at the document's
+        base indentation `base`) and the line after it, when it has the regular shape this reads: a
+        header `robot NAME:`, members all at one indentation, each a simple action with a
+        well-formed header and a body (what `_well_formed_action` and `layout.skeleton` read), a
+        simple action whose header lacks its ':' (`simpleAction go()`, with or without a body: the
+        error `_fails_for_sure` knows), a `PublishedData:` block of plain topic lines (`name:
+        "topic"`, one indentation, no comment) or a `setup:` block with a body. The model is what the
+        general path builds of that block: what the whole-file parse (or a successful parse of the
+        block alone) makes of a robot without a broken header, and what the error recovery makes of
+        one with (`_recover_item` with `_fails_for_sure`; each broken header's message is lark's own,
+        read once per header text). The broken headers' diagnostics are appended to `diagnostics`.
+        None for any other block (nothing appended): the caller leaves the document to the general
+        path. The caller makes sure the text holds no tab, form feed, CR or other odd character
+        (`_ODD_CHARACTER`): then a line's indentation is its leading spaces, and str.rstrip(" ") what
+        every stage strips."""
+        head = _SCAN_ROBOT.fullmatch(raw[k])
+        if head is None or head.group(1) in _KEYWORDS:
+            return None
+        n = len(raw)
+        new, P, R = tuple.__new__, Position, Range
+        number, name = k, head.group(1)
+        published: list[PublishedTopic] = []
+        actions: list[SimpleAction] = []
+        setup = None
+        found: list[Diagnostic] = []
+        w1 = None
+        last = number  # the robot's last non-blank line
+        k += 1
+        while k < n:
+            h = raw[k]
+            stripped = h.lstrip(" ")
+            if not stripped or stripped[0] == "#":
+                k += 1
+                continue
+            indent = len(h) - len(stripped)
+            if indent <= base:
+                break  # the next top-level line
+            if w1 is None:
+                w1 = indent
+            elif indent != w1:
+                return None  # indented less than the first member (more is a body, read below)
+            at = k  # a member's header; its body: the lines after it indented more
+            first = end = None
+            k += 1
+            while k < n:
+                body = raw[k]
+                s = body.lstrip(" ")
+                if s and s[0] != "#":
+                    if len(body) - len(s) <= w1:
+                        break
+                    if first is None:
+                        first = k
+                    end = k
+                k += 1
+            last = at if end is None else end
+            if stripped.startswith("simpleAction"):
+                if layout._ACTION_HEADER_RE.fullmatch(h) is not None:
+                    if first is None:
+                        return None  # an empty block: TDL002
+                    m = _SA_HEAD.match(h)
+                    name_range = new(R, (new(P, (at, m.start(2))), new(P, (at, m.end(2)))))
+                    params = tuple([Parameter(p.group(), new(R, (new(P, (at, p.start())), new(P, (at, p.end())))))
+                                    for p in _PARAM_NAME.finditer(h, m.start(3), m.end(3))])
+                    start = new(P, (at, m.start(1)))
+                    header = new(R, (start, new(P, (at, h.find(":", m.end(1)) + 1))))
+                    code = _scanned_code(raw, first, end)
+                    whole = new(R, (start, new(P, (end, len(raw[end].rstrip(" "))))))
+                    actions.append(SimpleAction(m.group(2), params, code, whole, name_range, header, name))
+                elif _NO_COLON_ACTION.fullmatch(h) is not None:
+                    failure = _broken_header(h, raw, at, last, w1)
+                    if failure is None:
+                        return None
+                    m = _ACTION_HEADER_RE.match(h)
+                    params = tuple([Parameter(p.group(), new(R, (new(P, (at, m.start(2) + p.start())),
+                                                                 new(P, (at, m.start(2) + p.end())))))
+                                    for p in _WORD.finditer(m.group(2))])
+                    # (_block_range of the member: its last line holds more than its indentation)
+                    whole = new(R, (new(P, (at, w1)), new(P, (last, len(raw[last].rstrip(" "))))))
+                    actions.append(SimpleAction(m.group(1), params, None, whole,
+                                                new(R, (new(P, (at, m.start(1))), new(P, (at, m.end(1))))),
+                                                new(R, (new(P, (at, 0)), new(P, (at, m.end())))), name))
+                    code_, message, a, b = failure
+                    found.append(diag(code_, message, self.file, new(R, (new(P, (at, a)), new(P, (at, b))))))
+                else:
+                    return None
+            elif stripped.startswith("PublishedData"):
+                if _SCAN_PUBLISHED.fullmatch(h) is None or first is None:
+                    return None
+                w2 = len(raw[first]) - len(raw[first].lstrip(" "))
+                for t in range(first, end + 1):
+                    line = raw[t]
+                    s = line.lstrip(" ")
+                    if not s or s[0] == "#":
+                        continue
+                    m = _SCAN_TOPIC.fullmatch(line)
+                    if m is None or len(line) - len(s) != w2 or m.group(1) in _KEYWORDS:
+                        return None
+                    a, b = m.span(1)
+                    c, d = m.span(2)
+                    published.append(PublishedTopic(m.group(1), m.group(2)[1:-1],
+                                                    new(R, (new(P, (t, a)), new(P, (t, d)))),
+                                                    new(R, (new(P, (t, a)), new(P, (t, b)))),
+                                                    new(R, (new(P, (t, c)), new(P, (t, d))))))
+            elif stripped.startswith("setup"):
+                if _SCAN_SETUP.fullmatch(h) is None or first is None:
+                    return None
+                setup = _scanned_code(raw, first, end)
+            else:
+                return None
+        if w1 is None:
+            return None  # no member: TDL002
+        whole = new(R, (new(P, (number, base)), new(P, (last, len(raw[last].rstrip(" "))))))
+        diagnostics.extend(found)
+        return Robot(name, self.file, whole, new(R, (new(P, (number, head.start(1))), new(P, (number, head.end(1))))),
+                     tuple(published), setup, tuple(actions), ()), k
 
     def _blank_stray_lines(self, base: int) -> None:
         """Lines at the top level that start no item (`layout.Line.item` false). One that looks like
@@ -1155,6 +1289,52 @@ def _scanned_task(head: tuple, number: int, refs: list[ActionRef], end: Position
     name, a, b, col = head
     name_range = new(R, (new(P, (number, a)), new(P, (number, b))))
     return Task(name, new(R, (new(P, (number, col)), end)), name_range, tuple(refs))
+
+# `_Builder._scan_robot`'s lines (spaces only: the text holds no tab, form feed or CR), and its words.
+_SCAN_ROBOT = re.compile(r" *robot +([A-Za-z_][A-Za-z0-9_]*) *: *")
+_SCAN_PUBLISHED = re.compile(r" *PublishedData *: *")
+_SCAN_SETUP = re.compile(r" *setup *: *")
+_SCAN_TOPIC = re.compile(r""" *([A-Za-z_][A-Za-z0-9_]*) *: *("[^"\\\n]*"|'[^'\\\n]*') *""")
+_KEYWORDS = frozenset({"robot", "compositeTask", "task", "simpleAction", "rosNode", "setup", "PublishedData",
+                       "Parameters", "id", "sync", "after", "args"})
+_WORD = re.compile(r"[A-Za-z_]\w*")  # a recovered action's parameter names (`_recover_member`)
+# What `_scan_robot` leaves to the general path anywhere in a text: control characters but the line
+# feed, and whatever else str.isspace, str.strip or lark's patterns may take for white space.
+_ODD_CHARACTER = re.compile("[\x00-\x09\x0b-\x1f\x7f-\xa0\u1680\u2000-\u200b\u2028\u2029\u202f\u205f\u3000\ufeff]")
+_BROKEN_HEADERS: dict[tuple, tuple | None] = {}  # (header line, has a body, grammar) -> `_broken_header`'s answer
+
+
+def _scanned_code(raw: list[str], first: int, last: int) -> CodeBlock:
+    """The CodeBlock of lines first..last of `raw` (what `_Builder._code_lines` makes of them)."""
+    text = "\n".join(raw[first:last + 1])
+    dedented, stripped = dedent(text)
+    new = tuple.__new__
+    return CodeBlock("python", text, dedented, new(Range, (new(Position, (first, 0)), new(Position, (last, len(raw[last]))))),
+                     first, stripped)
+
+
+def _broken_header(header: str, raw: list[str], at: int, last: int, base: int) -> tuple | None:
+    """(code, message, start column, end column) of the syntax error lark reports for the robot member
+    on lines at..last of `raw` whose header line `header` (line `at`) is a simple action's without its
+    ':' (`_Builder._recover_member`'s failure), or None when that error is not on the header line or
+    the member parses. lark reads the header line token by token and fails on it or at the end of
+    line after it, before any line of the body: the answer depends on the header line (and whether a
+    body follows) alone, and is kept by it."""
+    key = (header, last > at, _FAST_REFS)
+    if key in _BROKEN_HEADERS:
+        return _BROKEN_HEADERS[key]
+    fragment = "\n".join(raw[at:last + 1])
+    answer = None
+    try:
+        _parse_fragment(fragment, "robot_member", base)
+    except _Failure as f:
+        if f.end <= len(header):
+            answer = (f.code, f.message, f.start, f.end)
+    if len(_BROKEN_HEADERS) > 4096:
+        _BROKEN_HEADERS.clear()
+    _BROKEN_HEADERS[key] = answer
+    return answer
+
 
 _SA_HEAD = re.compile(r"[ \t\f]*(simpleAction[ \t]+([A-Za-z_][A-Za-z0-9_]*)[ \t]*\(([^)]*)\))")  # _HEAD_LINE's groups
 
