@@ -218,15 +218,32 @@ async def run(args) -> dict:
     }
 
     # ----- keystrokes
+    every_edit: list[dict] = []  # --edits-out: each keystroke's latency, to find the slowest and why
+
     async def keystrokes(doc: Doc, edits, label: str) -> None:
-        lat = []
+        lat, slowest = [], None
         for start, end, new in edits:
             fut = wait_for(doc.uri, doc.version + 1)
+            before = schedstat(pid)
             t0 = time.perf_counter()
-            doc.edit(start, end, new)
+            version = doc.edit(start, end, new)
             lat.append(await asyncio.wait_for(fut, TIMEOUT) - t0)
             await asyncio.sleep(args.gap)  # a typist's pause; the server is idle again
+            after = schedstat(pid)  # (after the pause: the publish's settle included)
+            edit = {"label": label, "uri": doc.uri, "version": version, "t0": t0,
+                    "latency_ms": round(lat[-1] * 1000, 3)}
+            if before and after:  # the server's main thread over this keystroke: on a CPU, and runnable but waiting for one
+                edit["server_cpu_ms"] = round((after[0] - before[0]) / 1e6, 3)
+                edit["server_wait_ms"] = round((after[1] - before[1]) / 1e6, 3)
+            every_edit.append(edit)
+            if slowest is None or edit["latency_ms"] > slowest["latency_ms"]:
+                slowest = edit
         results["keystroke"][label] = summary(lat)
+        cpu = [e["server_cpu_ms"] for e in every_edit if e["label"] == label and "server_cpu_ms" in e]
+        if cpu:
+            results["keystroke"][label].update(
+                server_cpu_p95_ms=round(percentile(cpu, 0.95), 2), server_cpu_max_ms=round(max(cpu), 2),
+                slowest={k: slowest.get(k) for k in ("latency_ms", "server_cpu_ms", "server_wait_ms")})
 
     robot = Doc(client, robot_files[len(robot_files) // 2])
     await asyncio.wait_for(wait_for(robot.uri, 0), TIMEOUT)
@@ -253,7 +270,7 @@ async def run(args) -> dict:
     # ----- requests
     async def timed(label: str, make) -> None:
         lat = []
-        for i in range(args.n):
+        for i in range(args.requests_n or args.n):
             t0 = time.perf_counter()
             result = await asyncio.wait_for(make(i), TIMEOUT)
             lat.append(time.perf_counter() - t0)
@@ -319,6 +336,8 @@ async def run(args) -> dict:
                      "robot file, typing a Python name in an action (TDL204 each time)")
 
     results["memory"] = memory(pid)
+    if args.edits_out:
+        Path(args.edits_out).write_text(json.dumps(every_edit) + "\n", encoding="utf-8")
 
     # ----- memory while typing: mixed edits (typing in Python, renaming an action back and forth,
     # typing in the task file), each undone by the next; RSS after the first 100 and after all of them
@@ -372,6 +391,16 @@ def describe(result) -> str:
     if isinstance(result, lsp.Hover):
         return f"{len(result.contents.value)} chars"
     return type(result).__name__
+
+
+def schedstat(pid: int) -> tuple[int, int] | None:
+    """(ns on a CPU, ns runnable but waiting for one) of the server's main thread, from /proc: how
+    much of a keystroke's latency was the server's work, and how much the machine's other load."""
+    try:
+        run, wait, _ = Path(f"/proc/{pid}/schedstat").read_text().split()
+        return int(run), int(wait)
+    except (OSError, ValueError):
+        return None
 
 
 def memory(pid: int) -> dict:
@@ -488,11 +517,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--folder", help="benchmark this folder instead of the synthetic workspace")
     ap.add_argument("-n", type=int, default=200, help="keystrokes / requests per measurement")
+    ap.add_argument("--requests-n", type=int, default=0, help="requests per measurement (default: -n)")
     ap.add_argument("--gap", type=float, default=0.02, help="pause between keystrokes, seconds")
     ap.add_argument("--warmup", type=float, default=2.0, help="seconds the server may import before initialize")
     ap.add_argument("--server-cmd", help="start the server with this command instead (e.g. to profile it: "
                                          "'python -m cProfile -o server.prof -m tdl_lsp.server')")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
+    ap.add_argument("--edits-out", help="write every measured keystroke (label, version, latency) to this JSON file")
     ap.add_argument("--memory-edits", type=int, default=0,
                     help="then this many mixed edits, with the server's RSS after the first 100 and the last")
     ap.add_argument("--profile", action="store_true", help="profile the workload in-process instead")
@@ -521,6 +552,11 @@ def main(argv: list[str] | None = None) -> int:
     for label, s in results["keystroke"].items():
         print(f"  keystroke → diagnostics, {label:45s} p50 {s['p50_ms']:7.2f} ms  p95 {s['p95_ms']:7.2f} ms  "
               f"max {s['max_ms']:7.2f} ms  (n={s['n']})")
+        if "slowest" in s:
+            w = s["slowest"]
+            print(f"      server main thread CPU p95 {s['server_cpu_p95_ms']:6.2f} ms, max {s['server_cpu_max_ms']:6.2f} ms; "
+                  f"the slowest keystroke: {w['latency_ms']:.1f} ms = {w['server_cpu_ms']:.1f} ms CPU + "
+                  f"{w['server_wait_ms']:.1f} ms waiting for a CPU (+ the rest: idle, client)")
     for label, s in results["requests"].items():
         print(f"  {label:12s} p50 {s['p50_ms']:7.2f} ms  p95 {s['p95_ms']:7.2f} ms  max {s['max_ms']:7.2f} ms  "
               f"({s['result']})")

@@ -766,16 +766,12 @@ def max_matching(options: list[list[str]]) -> int:
 def _check_allocatable(ws: "Workspace", ct: CompositeTask) -> list[Diagnostic]:
     out = []
     options = []
-    names_of: dict[int, list[str]] = {}  # tasks with the same actions share one robot list
     for task in ct.tasks:
-        robots = ws.capable_robots(task)
-        names = names_of.get(id(robots))
-        if names is None:
-            names = names_of[id(robots)] = list(dict.fromkeys(r.name for r in robots))
+        names = ws.capable_robot_names(task)  # (tasks with the same actions share one tuple)
         options.append(names)
         # Only when each action on its own has an implementation taking its arguments (otherwise
         # TDL102 or TDL103 already says what is wrong).
-        if not robots and task.actions and all(ws.implements(r.name, r.argument_count) for r in task.actions):
+        if not names and task.actions and all(ws.implements(r.name, r.argument_count) for r in task.actions):
             out.append(diag("TDL107", f"no single robot implements every action of task {task.name!r} "
                                       f"({', '.join(sorted({r.name for r in task.actions}))})",
                             ct.file, task.name_range))

@@ -206,10 +206,13 @@ class _Index:
         self.robot_parts, self.task_parts = robot_parts, task_parts
         # The robot side and the task side are rebuilt only when one of their documents changed.
         replaced = _replaced(previous.robot_parts, robot_parts) if previous is not None else None
+        # The robots' names in order: the same token while they are the same (Workspace.capable_robot_names).
+        self.order_token = object()
         if replaced == []:
             self.robots, self.robots_by_name = previous.robots, previous.robots_by_name
             self.impls, self.capability = previous.impls, previous.capability
             self.name_parts = previous.name_parts
+            self.order_token = previous.order_token
         elif replaced is not None and len(replaced) <= 3:
             self._update_robots(previous, robot_parts, replaced)
         else:
@@ -289,6 +292,15 @@ class _Index:
                 by_name[r.name].append(r)
             by_name = dict(by_name)
         self.robots_by_name = by_name
+        same_order = True  # each robot that differs in place of one of the same name: the same names in order
+        for k in replaced:
+            before, part = previous.robot_parts[k], robot_parts[k]
+            i, j = part._edit_of(before)
+            gone, came = before.robots[i:len(before.robots) - j], part.robots[i:len(part.robots) - j]
+            if len(gone) != len(came) or any(a.name != b.name for a, b in zip(gone, came)):
+                same_order = False
+        if same_order:
+            self.order_token = previous.order_token
         names: set[str] = set()
         changed: set[str] = set()  # names whose robots or parameters differ (typing in code changes none)
         touched = {}
@@ -437,7 +449,11 @@ class Workspace:
         self._structure_cache: dict[int, tuple[CompositeTask, list[Diagnostic], tuple[str, ...]]] = {}
         # (composite, inputs, diagnostics, index version they were validated against, unknown names?)
         self._reference_cache: dict[int, tuple] = {}
-        self._composite_list: tuple | None = None  # (index version, all_composite_diagnostics of it)
+        # (index version, all_composite_diagnostics of it, each composite task's part of it)
+        self._composite_list: tuple | None = None
+        # task key -> (the capability sets it was read from, robot order token, capable robot names)
+        self._capable_names: dict[tuple, tuple] = {}
+        self._name_order: tuple = (None, {})  # (robot order token, robot name -> where its first robot is)
         self._unused_cache: dict[int, tuple] = {}  # id(robot) -> (robot, names token, its TDL301)
         self._used_names: tuple = (None, None)  # (index.refs, a token that changes with its names)
         self._sorted: dict[str, tuple[list, list]] = {}  # file -> (its diagnostics, sorted) last given
@@ -546,6 +562,43 @@ class Workspace:
                 cache[key] = [r for r in self._index.robots if r.name in names]
         return cache[key]
 
+    def capable_robot_names(self, task: Task) -> tuple[str, ...]:
+        """The distinct names of `capable_robots(task)`, in order. Kept across versions while the
+        capabilities it is read from (the same set objects: an edit makes new ones only for the
+        action names whose implementations changed) and the robots' names in order are the same:
+        renaming an action re-checks the composite tasks that use it, and their other tasks are
+        not looked up again."""
+        index = self._index
+        key = tuple((a.name, a.argument_count) for a in task.actions)
+        capability = index.capability
+        sets = tuple(capability.get(k) for k in key)
+        token = index.order_token
+        hit = self._capable_names.get(key)
+        if hit is not None and hit[1] is token and _same(hit[0], sets):
+            return hit[2]
+        names = self._capable_names_of(sets)
+        if len(self._capable_names) > 50_000:  # (keys of tasks long gone)
+            self._capable_names.clear()
+        self._capable_names[key] = (sets, token, names)
+        return names
+
+    def _capable_names_of(self, sets: tuple) -> tuple[str, ...]:
+        """capable_robots' names from the capability sets of a task's actions: the robots named in
+        every set, each name where its first robot is."""
+        if not sets or None in sets:
+            return ()
+        have = set(min(sets, key=len))
+        for s in sets:
+            have &= s
+        index = self._index
+        order = self._name_order
+        if order[0] is not index.order_token:
+            first: dict[str, int] = {}
+            for k, r in enumerate(index.robots):
+                first.setdefault(r.name, k)
+            order = self._name_order = (index.order_token, first)
+        return tuple(sorted(have, key=order[1].__getitem__))
+
     def close_action_names(self, name: str) -> list[str]:
         """Action names like `name` ("did you mean"), bounded per version (checks.Suggester)."""
         index = self._index
@@ -593,16 +646,32 @@ class Workspace:
         index = self._index
         previous = index._previous
         last = self._composite_list
-        if (last is not None and previous is not None and last[0] is previous and index.changed_names == set()
-                and index.task_parts == previous.task_parts and index.action_names is previous.action_names):
+        changed = index.changed_names
+        if (last is not None and previous is not None and last[0] is previous and changed is not None
+                and index.task_parts == previous.task_parts):
+            names_same = index.action_names is previous.action_names
             cache = self._reference_cache
-            for key, refs in cache.items():  # as composite_diagnostics would: validated against this version
-                if refs[3] is previous:
-                    cache[key] = (refs[0], refs[1], refs[2], index, refs[4])
-            result = last[1]
+            if not changed and names_same:
+                for key, refs in cache.items():  # as composite_diagnostics would: validated against this version
+                    if refs[3] is previous:
+                        cache[key] = (refs[0], refs[1], refs[2], index, refs[4])
+                self._composite_list = (index, last[1], last[2])
+                return last[1]
+            # A few action names changed (renaming an action): the composite tasks that use none of
+            # them keep their part of the last list, as composite_diagnostics would find.
+            structures = self._structure_cache
+            parts = list(last[2])
+            for k, ct in enumerate(index.composites):
+                refs, structure = cache.get(id(ct)), structures.get(id(ct))
+                if (refs is not None and refs[0] is ct and refs[3] is previous and structure is not None
+                        and structure[0] is ct and changed.isdisjoint(structure[2]) and (names_same or not refs[4])):
+                    cache[id(ct)] = (ct, refs[1], refs[2], index, refs[4])
+                else:
+                    parts[k] = self.composite_diagnostics(ct) or ()
         else:
-            result = [d for ct in index.composites for d in self.composite_diagnostics(ct)]
-        self._composite_list = (index, result)
+            parts = [self.composite_diagnostics(ct) or () for ct in index.composites]
+        result = [d for part in parts for d in part]
+        self._composite_list = (index, result, parts)
         return result
 
     def unused_action_diagnostics(self) -> list[Diagnostic]:
