@@ -165,6 +165,8 @@ def main() -> int:
     ap.add_argument("--speed", type=float, default=0.0, help="0: unpaced (the default)")
     ap.add_argument("--modes", nargs="+", default=["own", "robot", "container"], choices=["own", "robot", "container"],
                     help="how the robots' nodes are hosted (default: all three)")
+    ap.add_argument("--clock-hz", type=float, nargs="+", default=[None],
+                    help="/clock rates to compare, interleaved (default: the bridge's own)")
     ap.add_argument("--no-reference", action="store_true",
                     help="skip the 4-robot reference run at --speed 1 (the control loops at real time)")
     args = ap.parse_args()
@@ -182,9 +184,12 @@ def main() -> int:
             if n == 4 and not args.no_reference:  # the control loops at real time: what stable looks like
                 reference = full_run(project, mission, Path(tmp) / "build-ref", 1.0, [])
                 rows.append((n, "own", "at --speed 1: mission, sim seconds", reference["mission_sim_s"], ""))
-            for mode in args.modes:
+            for mode, hz in [(m, hz) for m in args.modes for hz in args.clock_hz]:
                 load = os.getloadavg()[0]
-                r = full_run(project, mission, Path(tmp) / f"build{n}-{mode}", args.speed, hosting(mode, n))
+                clock = ["--clock-hz", f"{hz:g}"] if hz else []
+                r = full_run(project, mission, Path(tmp) / f"build{n}-{mode}", args.speed, hosting(mode, n) + clock)
+                if hz:
+                    mode = f"{mode}@{hz:g}"
                 if r["code"] != 0:
                     print(f"[{n} robots, {mode}] tdl sim exited {r['code']}:\n{r['tail']}", file=sys.stderr)
                 target = 8.0 if n <= 4 else 3.0
@@ -200,9 +205,9 @@ def main() -> int:
                     common = set(reference["final"]) & set(r["final"])
                     worst = max(math.dist(reference["final"][k], r["final"][k]) for k in common)
                     rows.append((n, mode, "final poses vs --speed 1, max (m)", worst, ""))
-    print(f"\n{'robots':>6}  {'hosting':<9} {'measure':<40} {'value':>9}  target")
+    print(f"\n{'robots':>6}  {'hosting':<12} {'measure':<40} {'value':>9}  target")
     for n, mode, what, value, target in rows:
-        print(f"{n:>6}  {mode:<9} {what:<40} {value:>9.2f}  {target}")
+        print(f"{n:>6}  {mode:<12} {what:<40} {value:>9.2f}  {target}")
     return 0
 
 

@@ -250,9 +250,13 @@ class Agent:
     def may_lead(self, now: float) -> bool:
         """True if this robot leads, or would be elected if the leader were lost now: the live
         robot with the smallest name other than the leader. These robots load the auctioneer's
-        allocation library ahead of need; the others never have to."""
+        allocation library ahead of need; the others never have to. A robot still listening for
+        its peers (the election delay) does not guess: having heard only the leader, every robot
+        would think itself next, and each would spend its ~1 s of CPU on the import."""
         if self.leader is not None:
             return True
+        if self.started is None or now - self.started < self.timings.election:
+            return False
         lead = self.current_leader(now)
         others = sorted(n for n in self._live(now) if lead is None or n != lead[0])
         return bool(others) and others[0] == self.name

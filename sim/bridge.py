@@ -3,8 +3,8 @@
     python -m sim.bridge --world WORLD.json [--speed X] [--seed N] [--gui] [--record DIR]
 
 One single-threaded loop: read the cmd_vel that arrived, step the physics one control period
-(CONTROL_DT of sim time), publish /clock, then every robot's `odom` (nav_msgs/Odometry, field frame)
-and, less often, its `fix` (sensor_msgs/NavSatFix) and the ball. Physics is never stepped from a
+(1/--clock-hz of sim time), publish every robot's `odom` (nav_msgs/Odometry, field frame) and, less
+often, its `fix` (sensor_msgs/NavSatFix) and the ball, then /clock. Physics is never stepped from a
 ROS timer: the loop runs as fast as the machine allows, or paced to `--speed` × real time.
 Per robot, in its namespace: subscribes `cmd_vel` (geometry_msgs/Twist), publishes `odom`, `fix`.
 World-wide: `/clock` (rosgraph_msgs/Clock, reliable, depth 1), `/sim/ball` (nav_msgs/Odometry),
@@ -21,15 +21,34 @@ import os
 import signal
 import sys
 import time
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
+from . import packed
 from .world import field_to_geo
 
-CONTROL_DT = 0.02  # sim seconds per loop: /clock and odom at 50 Hz
-ODOM_EVERY = 2  # odom every 2 loops (25 Hz: the examples' control loops run at 20 Hz)
-FIX_EVERY = 10  # NavSatFix and ball every 10 loops (5 Hz)
-RECORD_EVERY = 10  # trails every 0.2 s
+# Loops per sim second, one /clock each (--clock-hz). Every process on sim time wakes at each /clock
+# message (~0.45 ms of CPU here, however little it does), so the rate is the cost of the whole team:
+# 20 Hz puts a tick on every 50 ms, the period of the examples' 20 Hz control loops (a timer fires at
+# the first tick at or after its time); a team with faster loops sets --clock-hz 40, 100, ...
+CLOCK_HZ = 20.0
+ODOM_PERIOD = 0.04  # sim seconds between odometries, at most (25 Hz: the examples' loops run at 20 Hz)
+FIX_PERIOD = 0.2  # NavSatFix and the ball at 5 Hz
+RECORD_PERIOD = 0.2  # trails every 0.2 s
+
+
+class Rates:
+    """The loop's period (a whole number of physics steps) and how many loops apart the slower
+    messages go, from the /clock rate."""
+
+    def __init__(self, clock_hz: float = CLOCK_HZ) -> None:
+        from .world import PHYSICS_DT
+
+        self.steps = max(1, round(1.0 / (clock_hz * PHYSICS_DT)))
+        self.dt = self.steps * PHYSICS_DT
+        self.odom_every = max(1, round(ODOM_PERIOD / self.dt))
+        self.fix_every = max(1, round(FIX_PERIOD / self.dt))
+        self.record_every = max(1, round(RECORD_PERIOD / self.dt))
 DEAD_AFTER = 3.0  # wall seconds without a heartbeat: the robot is gone, the world stops waiting for it
 
 
@@ -64,12 +83,8 @@ def make_client(gui: bool):
         return BulletClient(connection_mode=pb.GUI if gui else pb.DIRECT)
 
 
-def quaternion(yaw: float):
-    return 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)
-
-
 class Bridge:
-    def __init__(self, world, node) -> None:
+    def __init__(self, world, node, rates: Rates | None = None) -> None:
         from geometry_msgs.msg import Pose, PoseArray, Twist
         from nav_msgs.msg import Odometry
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -77,6 +92,7 @@ class Bridge:
         from sensor_msgs.msg import NavSatFix
 
         self.world, self.node = world, node
+        self.rates = rates or Rates()
         self._msgs: dict[str, object] = {}
         self.subs = []
         self.Odometry, self.NavSatFix, self.Clock = Odometry, NavSatFix, Clock
@@ -87,6 +103,9 @@ class Bridge:
         self.ball = node.create_publisher(Odometry, "/sim/ball", 10)
         goals = node.create_publisher(PoseArray, "/sim/goals", latched)
         self.odom, self.fix = {}, {}
+        self.odom_raw = {name: packed.odometry(Odometry, "field", f"{name}/base_link") for name in world.bodies}
+        self.ball_raw = packed.odometry(Odometry, "field", "ball")
+        self.clock_raw = packed.Packed(Clock, packed.CLOCK_FIELDS)
         for name in world.bodies:
             self.odom[name] = node.create_publisher(Odometry, f"/{name}/odom", 10)
             self.fix[name] = node.create_publisher(NavSatFix, f"/{name}/fix", 10)
@@ -138,6 +157,24 @@ class Bridge:
                 sub.callback(info[0])
         return True
 
+    def wait_for_message(self, timeout: float) -> None:
+        """Block until a message arrives on one of the bridge's subscriptions, or `timeout` wall
+        seconds pass: a wait set, not a poll (sleeping 0.5 ms between takes cost ~0.1 ms of CPU a
+        round, so the world's waits for its robots cost more than the robots' work)."""
+        try:
+            from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+            with ExitStack() as held:  # the handles stay valid while the wait uses them
+                held.enter_context(self.node.context.handle)
+                for sub in self.subs:
+                    held.enter_context(sub.handle)
+                wait_set = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, self.node.context.handle)
+                for sub in self.subs:
+                    wait_set.add_subscription(sub.handle)
+                wait_set.wait(int(timeout * 1e9))
+        except Exception:  # an rclpy without wait sets, or shutting down: a short sleep
+            time.sleep(min(timeout, 0.0005))
+
     def lag(self) -> float:
         """Sim seconds the slowest live robot's clock is behind the world (0 before any heartbeat).
         A robot silent for DEAD_AFTER wall seconds is dead, not slow: the world does not wait for it."""
@@ -173,43 +210,35 @@ class Bridge:
         self.world.command(name, m.linear.x, m.linear.y, m.angular.z)
 
     def stamp(self, msg) -> None:
+        msg.sec, msg.nanosec = self.sec_nanosec()
+
+    def sec_nanosec(self) -> tuple[int, int]:
         t = self.world.time
-        msg.sec, msg.nanosec = int(t), int(round((t - int(t)) * 1e9)) % 1_000_000_000
+        return int(t), int(round((t - int(t)) * 1e9)) % 1_000_000_000
 
     def publish(self, loop: int) -> None:
-        """One message object per topic, refilled (building an Odometry costs more than sending it),
-        and no NavSatFix nobody subscribes to."""
-        w = self.world
-        clock = self._msg("/clock", self.Clock)
-        self.stamp(clock.clock)
-        self.clock.publish(clock)
+        """Every robot's odometry, then /clock: a robot woken by the clock reaching t finds the
+        poses of t already there. Odometry and /clock go out serialised once and patched
+        (sim/packed.py); no NavSatFix goes to nobody."""
+        w, rates = self.world, self.rates
+        sec, nanosec = self.sec_nanosec()
         for name, body in w.bodies.items():
-            if loop % ODOM_EVERY:
+            if loop % rates.odom_every:
                 continue
             x, y, yaw = w.pose(name)
-            o = self._msg(name, self.Odometry)
-            self.stamp(o.header.stamp)
-            o.header.frame_id, o.child_frame_id = "field", f"{name}/base_link"
-            o.pose.pose.position.x, o.pose.pose.position.y = x, y
-            qx, qy, qz, qw = quaternion(yaw)
-            o.pose.pose.orientation.z, o.pose.pose.orientation.w = qz, qw
-            o.twist.twist.linear.x, o.twist.twist.linear.y = body.velocity[0], body.velocity[1]
-            o.twist.twist.angular.z = body.velocity[2]
-            self.odom[name].publish(o)
-            if loop % FIX_EVERY == 0 and self.fix[name].get_subscription_count() > 0:
+            vx, vy, wz = body.velocity
+            self.odom[name].publish(self.odom_raw[name].pack(
+                sec, nanosec, x, y, math.sin(yaw / 2), math.cos(yaw / 2), vx, vy, wz))
+            if loop % rates.fix_every == 0 and self.fix[name].get_subscription_count() > 0:
                 f = self._msg(name + "/fix", self.NavSatFix)
                 self.stamp(f.header.stamp)
                 f.header.frame_id = f"{name}/base_link"
                 f.latitude, f.longitude = field_to_geo(x, y)
                 self.fix[name].publish(f)
-        if loop % FIX_EVERY == 0:
+        if loop % rates.fix_every == 0:
             bx, by, vx, vy = w.ball_state()
-            b = self._msg("/sim/ball", self.Odometry)
-            self.stamp(b.header.stamp)
-            b.header.frame_id, b.child_frame_id = "field", "ball"
-            b.pose.pose.position.x, b.pose.pose.position.y = bx, by
-            b.twist.twist.linear.x, b.twist.twist.linear.y = vx, vy
-            self.ball.publish(b)
+            self.ball.publish(self.ball_raw.pack(sec, nanosec, bx, by, 0.0, 1.0, vx, vy, 0.0))
+        self.clock.publish(self.clock_raw.pack(sec, nanosec))
 
     def _msg(self, key: str, kind):
         m = self._msgs.get(key)
@@ -238,6 +267,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--gui", action="store_true")
     ap.add_argument("--record", type=Path, default=None, help="write trajectories (CSV) here at the end")
+    ap.add_argument("--clock-hz", type=float, default=CLOCK_HZ,
+                    help=f"/clock messages per sim second: the loop's rate, odometry at most every "
+                         f"{ODOM_PERIOD} s (default {CLOCK_HZ:g})")
     ap.add_argument("--duration", type=float, default=0.0, help="stop after this many sim seconds (0: never)")
     ap.add_argument("--max-lag", type=float, default=3.0,
                     help="wait while a robot's heartbeats are more than this many sim seconds behind (0: never)")
@@ -271,10 +303,11 @@ def main(argv=None) -> int:
     node = rclpy.create_node("tdl_sim")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    bridge = Bridge(world, node)
+    rates = Rates(args.clock_hz)
+    bridge = Bridge(world, node, rates)
     print(f"[sim] world of {len(world.bodies)} robot(s): {', '.join(world.bodies)}; "
           f"speed {'max' if args.speed <= 0 else args.speed}", flush=True)
-    start, loop, waited, direct, cmd_wait_wall = time.monotonic(), 0, 0, True, 0.0
+    start, loop, direct, cmd_wait_wall, lag_wait_wall = time.monotonic(), 0, True, 0.0, 0.0
     try:
         while not stop["now"] and (args.duration <= 0 or world.time < args.duration):
             if not direct or loop % 25 == 0:  # services and the rest through the executor, now and then
@@ -285,13 +318,14 @@ def main(argv=None) -> int:
                         break
             direct = direct and bridge.drain()
             if args.max_lag > 0 and bridge.lag() > args.max_lag:  # a robot cannot follow: let it catch up
-                waited += 1
-                time.sleep(0.002)
+                waited_from = time.monotonic()
+                bridge.wait_for_message(0.01)
+                lag_wait_wall += time.monotonic() - waited_from
                 continue
             if args.max_cmd_gap > 0 and bridge.controllers_behind(args.max_cmd_gap):
                 waited_from = time.monotonic()
                 while True:
-                    time.sleep(0.0005)
+                    bridge.wait_for_message(0.01)
                     if not (direct and bridge.drain()):
                         executor.spin_once(timeout_sec=0)
                     now = time.monotonic()
@@ -299,10 +333,10 @@ def main(argv=None) -> int:
                     if not bridge.controllers_behind(args.max_cmd_gap, now - waited_from):
                         break
                     waited_from = now
-            world.step(CONTROL_DT)
+            world.step(rates.dt)
             loop += 1
             bridge.publish(loop)
-            if args.record is not None and loop % RECORD_EVERY == 0:
+            if args.record is not None and loop % rates.record_every == 0:
                 world.record()
             if args.speed > 0:
                 ahead = world.time / args.speed - (time.monotonic() - start)
@@ -311,7 +345,7 @@ def main(argv=None) -> int:
     finally:
         wall = time.monotonic() - start
         print(f"[sim] {world.time:.1f} s of sim time in {wall:.1f} s: real-time factor "
-              f"{world.time / max(wall, 1e-9):.1f} (waited {waited * 0.002:.1f} s for robots to catch up, "
+              f"{world.time / max(wall, 1e-9):.1f} (waited {lag_wait_wall:.1f} s for robots to catch up, "
               f"{cmd_wait_wall:.1f} s for control loops)", flush=True)
         if args.record is not None:
             write_record(world, args.record)

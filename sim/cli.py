@@ -38,6 +38,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "time). Either way the world waits for a robot whose clock or control loop falls "
                         "behind, so its control loops run as at real time")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the world (default 0)")
+    p.add_argument("--clock-hz", type=float, default=None, metavar="HZ",
+                   help="/clock messages per sim second, the world's control period (default: the bridge's, "
+                        "docs/sim.md)")
     p.add_argument("--record", metavar="DIR", help="write the timeline (JSON lines) and trajectories (CSV) here")
     p.add_argument("--robots", nargs="+", metavar="ROBOT", help="simulate only these robots of the project")
     p.add_argument("--timeout", type=float, default=None, metavar="S",
@@ -180,6 +183,8 @@ def run(args) -> int:
     try:
         bridge = [sys.executable, "-m", "sim.bridge", "--world", str(world_path), "--speed", str(speed),
                   "--seed", str(args.seed)]
+        if args.clock_hz:
+            bridge += ["--clock-hz", str(args.clock_hz)]
         if args.gui:
             bridge.append("--gui")
         if record is not None:
@@ -339,7 +344,8 @@ class SimClient:
 
     def __init__(self) -> None:
         import rclpy
-        from rclpy.parameter import Parameter
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
         from std_msgs.msg import String
 
         from runtime import protocol as P
@@ -347,26 +353,32 @@ class SimClient:
 
         self.P, self.rclpy, self.String = P, rclpy, String
         rclpy.init()
-        from runtime.support import lighten, make_executor, on_demand_group
+        from runtime.support import make_executor, on_demand_group, quiet
 
-        self.node = rclpy.create_node(f"tdl_sim_client_{os.getpid()}", start_parameter_services=False,
-                                      parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
-        lighten(self.node)
+        # Not on sim time: the world's time is read from /clock when the timeline needs it (an
+        # observer on sim time would be woken by every /clock message, 20 a sim second, for nothing)
+        self.node = rclpy.create_node(f"tdl_sim_client_{os.getpid()}", start_parameter_services=False)
         self.executor = make_executor()  # its own, with the node added once (rclpy.spin_once adds and
         self.executor.add_node(self.node)  # removes it from the global executor at every call)
         self.ledger = None
         self.robots: dict[str, dict] = {}
         self.delivered = 0  # messages taken (see _drain)
         latched, depth, _ = TOPICS[P.MISSIONS]
-        self.pub = self.node.create_publisher(String, P.MISSIONS, _qos(latched, depth))
+        self.pub = self.node.create_publisher(String, P.MISSIONS, _qos(latched, depth), event_callbacks=quiet("pub"))
         for topic in (P.STATE, P.ROBOTS):
             latched, _, sub_depth = TOPICS[topic]
-            self.node.create_subscription(String, topic, lambda m, t=topic: self._on(t, m.data), _qos(latched, sub_depth))
+            self.node.create_subscription(String, topic, lambda m, t=topic: self._on(t, m.data), _qos(latched, sub_depth),
+                                          event_callbacks=quiet("sub"))
         from nav_msgs.msg import Odometry
 
-        self._ball = None
+        self._ball, self._now = None, 0.0
+        # read when shown, so never by the executor (and without QoS-event handlers, which the
+        # executor would still wait on and run at every message)
         self._ball_sub = self.node.create_subscription(Odometry, "/sim/ball", self._on_ball, 1,
-                                                       callback_group=on_demand_group())  # read when shown
+                                                       callback_group=on_demand_group(), event_callbacks=quiet("sub"))
+        self._clock_sub = self.node.create_subscription(
+            Clock, "/clock", lambda m: None, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+            callback_group=on_demand_group(), event_callbacks=quiet("sub"))
 
     @property
     def ball(self):
@@ -393,7 +405,13 @@ class SimClient:
             self.robots[msg["robot"]] = msg
 
     def sim_time(self) -> float:
-        return self.node.get_clock().now().nanoseconds * 1e-9
+        """The world's time: the newest /clock (0 before the first)."""
+        from runtime.support import newest
+
+        m = newest(self._clock_sub)
+        if m is not None:
+            self._now = m.clock.sec + m.clock.nanosec * 1e-9
+        return self._now
 
     def idle(self) -> set[str]:
         return {n for n, hb in self.robots.items() if hb["state"] == "idle"}
@@ -407,26 +425,17 @@ class SimClient:
     def placed(self) -> set[str]:
         return {n for n, hb in self.robots.items() if hb["state"] == "idle" and hb.get("position")}
 
-    POLL = 0.01  # s of wall time between polls
-
     def spin(self, seconds: float) -> None:
-        """Take what arrived every POLL s of wall time, not at every message: /clock (depth 1) then
-        costs this observer one delivery a poll, however fast the simulation runs, instead of 50 a
-        sim second (each ~0.4 ms of rclpy). Timeline stamps are as fine as the poll."""
-        end = time.monotonic() + seconds
-        while True:
-            self._drain()
-            left = end - time.monotonic()
-            if left <= 0:
-                return
-            time.sleep(min(self.POLL, left))
+        """Wait up to `seconds` of wall time for a message on /tdl/*, then deliver every one that
+        has arrived. Nothing else wakes this observer: /clock and the ball are read when shown."""
+        self.executor.spin_once(timeout_sec=seconds)
+        self._drain()
 
     def _drain(self) -> None:
-        clock = self.node.get_clock()
         for _ in range(10_000):  # rclpy's executor yields every callback one wait made ready
-            before = (self.delivered, clock.now().nanoseconds)
+            before = self.delivered
             self.executor.spin_once(timeout_sec=0)
-            if (self.delivered, clock.now().nanoseconds) == before:
+            if self.delivered == before:
                 return  # nothing was waiting
 
     def wait(self, cond, timeout: float) -> bool:

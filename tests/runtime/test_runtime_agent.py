@@ -403,6 +403,7 @@ def test_only_the_leader_and_its_successor_may_lead_and_load_the_allocation_libr
     bus = Bus()
     for i, name in enumerate(("r2", "r0", "r3", "r1")):
         bus.add(name, MOVE, (60.0 + 0.001 * i, 5.0))
+    assert not any(a.may_lead(bus.now) for a in bus.agents.values())  # none has heard the others yet
     bus.run(bus.now + 3.0)
     assert bus.leaders() == ["r0"]
     assert {n for n, a in bus.agents.items() if a.may_lead(bus.now)} == {"r0", "r1"}

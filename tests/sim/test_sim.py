@@ -215,3 +215,42 @@ def test_gui_without_a_display_fails_in_one_line(tmp_path):
                        capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 2 and r.stderr.strip().splitlines()[-1] == "[sim] --gui needs a display (DISPLAY is not set)"
     assert "Traceback" not in r.stderr
+
+
+def test_packed_messages_deserialise_to_the_message_they_stand_for():
+    """sim/packed.py patches serialised Odometry and Clock in place: what a subscriber decodes must
+    be the message built field by field, for any values (and frame names of any length)."""
+    pytest.importorskip("rclpy")
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from sim import packed
+
+    rng = random.Random(7)
+    for name in ("a", "pioneer3at", "r" * 37):
+        odom = packed.odometry(Odometry, "field", f"{name}/base_link")
+        for _ in range(20):
+            values = [rng.randrange(0, 2**31), rng.randrange(0, 10**9)] + [rng.uniform(-50, 50) for _ in range(7)]
+            m = deserialize_message(odom.pack(*values), Odometry)
+            assert (m.header.frame_id, m.child_frame_id) == ("field", f"{name}/base_link")
+            got = [m.header.stamp.sec, m.header.stamp.nanosec, m.pose.pose.position.x, m.pose.pose.position.y,
+                   m.pose.pose.orientation.z, m.pose.pose.orientation.w, m.twist.twist.linear.x,
+                   m.twist.twist.linear.y, m.twist.twist.angular.z]
+            assert got == values
+            assert (m.pose.pose.position.z, m.pose.pose.orientation.x, m.twist.twist.linear.z) == (0.0, 0.0, 0.0)
+            assert list(m.pose.covariance) == [0.0] * 36
+    clock = packed.Packed(Clock, packed.CLOCK_FIELDS)
+    m = deserialize_message(clock.pack(12, 345_000_000), Clock)
+    assert (m.clock.sec, m.clock.nanosec) == (12, 345_000_000)
+
+
+def test_the_bridge_rates_are_whole_physics_steps():
+    from sim.bridge import Rates
+    from sim.world import PHYSICS_DT
+
+    for hz, odom_hz in ((50, 25), (20, 20), (40, 20), (200, 25)):
+        r = Rates(hz)
+        assert r.steps * PHYSICS_DT == pytest.approx(1 / hz)
+        assert 1 / (r.dt * r.odom_every) == pytest.approx(odom_hz)
+        assert r.dt * r.fix_every == pytest.approx(0.2)
