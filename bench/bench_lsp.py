@@ -14,8 +14,13 @@ diagnostics, UTF-16, as VS Code without pull or Neovim 0.7..0.9 would). Measured
   keystroke → diagnostics      one incremental didChange, until publishDiagnostics for that version
                                (the server's 4 ms debounce included), p50/p95, for typing in a robot
                                file's Python, renaming a robot's action (cross-file effects) and typing
-                               in the task file; and bursts of 10 didChange sent at once, until the
-                               diagnostics of the last (not part of the target: shows coalescing)
+                               in the task file, typing a Python name (TDL204), a keystroke after each
+                               of --pauses pauses of the server's idle time (what it does when idle);
+                               and bursts of 10 didChange sent at once, until the diagnostics of the
+                               last (not part of the target: shows coalescing). Each keystroke's server
+                               CPU and run-queue wait (/proc/PID/schedstat, main thread: over the
+                               keystroke and its pause, and until its diagnostics arrived; every
+                               thread's CPU) and the client's wait are in --edits-out
   completion, definition,      request → response, p50/p95
   hover
   server memory                VmRSS and VmHWM of the server process, from /proc
@@ -53,6 +58,8 @@ TARGETS = {"keystroke_p95_ms": 20.0, "keystroke_max_ms": 100.0, "completion_p95_
            "initialize_first_diag_s": 1.0,  # issue 12
            "code_completion_p95_ms": 60.0}  # inside code blocks: jedi (tdl_lsp/python_code.py), issue 11
 TIMEOUT = 60.0
+SLOWEST_KEYS = ("latency_ms", "server_cpu_ms", "server_wait_ms", "server_cpu_to_publish_ms",
+                "server_wait_to_publish_ms", "server_all_threads_cpu_ms", "client_wait_ms")
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -220,22 +227,37 @@ async def run(args) -> dict:
     # ----- keystrokes
     every_edit: list[dict] = []  # --edits-out: each keystroke's latency, to find the slowest and why
 
+    async def keystroke(doc: Doc, start: int, end: int, new: str, label: str) -> dict:
+        """One edit, until its diagnostics, then the pause: what it cost, in `every_edit`."""
+        fut = wait_for(doc.uri, doc.version + 1)
+        before, before_all, client_before = schedstat(pid), schedstat(pid, every_thread=True), schedstat()
+        t0 = time.perf_counter()
+        version = doc.edit(start, end, new)
+        latency = await asyncio.wait_for(fut, TIMEOUT) - t0
+        at_publish, client_after = schedstat(pid), schedstat()
+        await asyncio.sleep(args.gap)  # a typist's pause; the server is idle again
+        after, after_all = schedstat(pid), schedstat(pid, every_thread=True)  # (after the pause: the publish's settle included)
+        edit = {"label": label, "uri": doc.uri, "version": version, "t0": t0, "latency": latency,
+                "latency_ms": round(latency * 1000, 3)}
+        if before and after and at_publish:  # the server's main thread over this keystroke: on a CPU, and runnable but waiting for one
+            edit["server_cpu_ms"] = round((after[0] - before[0]) / 1e6, 3)
+            edit["server_wait_ms"] = round((after[1] - before[1]) / 1e6, 3)
+            # the same until the diagnostics arrived (the rest of the latency: the GIL held by another
+            # thread of the server, the client's own wait and work, the pipes)
+            edit["server_cpu_to_publish_ms"] = round((at_publish[0] - before[0]) / 1e6, 3)
+            edit["server_wait_to_publish_ms"] = round((at_publish[1] - before[1]) / 1e6, 3)
+        if before_all and after_all:  # every thread of the server (jedi's warm-up, the stdin reader)
+            edit["server_all_threads_cpu_ms"] = round((after_all[0] - before_all[0]) / 1e6, 3)
+        if client_before and client_after:  # the client's main thread waiting for a CPU
+            edit["client_wait_ms"] = round((client_after[1] - client_before[1]) / 1e6, 3)
+        every_edit.append(edit)
+        return edit
+
     async def keystrokes(doc: Doc, edits, label: str) -> None:
         lat, slowest = [], None
         for start, end, new in edits:
-            fut = wait_for(doc.uri, doc.version + 1)
-            before = schedstat(pid)
-            t0 = time.perf_counter()
-            version = doc.edit(start, end, new)
-            lat.append(await asyncio.wait_for(fut, TIMEOUT) - t0)
-            await asyncio.sleep(args.gap)  # a typist's pause; the server is idle again
-            after = schedstat(pid)  # (after the pause: the publish's settle included)
-            edit = {"label": label, "uri": doc.uri, "version": version, "t0": t0,
-                    "latency_ms": round(lat[-1] * 1000, 3)}
-            if before and after:  # the server's main thread over this keystroke: on a CPU, and runnable but waiting for one
-                edit["server_cpu_ms"] = round((after[0] - before[0]) / 1e6, 3)
-                edit["server_wait_ms"] = round((after[1] - before[1]) / 1e6, 3)
-            every_edit.append(edit)
+            edit = await keystroke(doc, start, end, new, label)
+            lat.append(edit.pop("latency"))
             if slowest is None or edit["latency_ms"] > slowest["latency_ms"]:
                 slowest = edit
         results["keystroke"][label] = summary(lat)
@@ -243,7 +265,7 @@ async def run(args) -> dict:
         if cpu:
             results["keystroke"][label].update(
                 server_cpu_p95_ms=round(percentile(cpu, 0.95), 2), server_cpu_max_ms=round(max(cpu), 2),
-                slowest={k: slowest.get(k) for k in ("latency_ms", "server_cpu_ms", "server_wait_ms")})
+                slowest={k: slowest.get(k) for k in SLOWEST_KEYS})
 
     robot = Doc(client, robot_files[len(robot_files) // 2])
     await asyncio.wait_for(wait_for(robot.uri, 0), TIMEOUT)
@@ -334,10 +356,18 @@ async def run(args) -> dict:
     at = name_at + 1 + len(code_indent) + 4
     await keystrokes(robot, [(at + k, at + k, "abcdefghijklmnopqrstuvwxyz"[k % 26]) for k in range(args.n)],
                      "robot file, typing a Python name in an action (TDL204 each time)")
+    # keystrokes after the user paused for the server's idle time (tdl_lsp.server.IDLE_GC_S): each
+    # arrives while what the server does when idle (its idle collection) may still be running
+    from tdl_lsp.server import IDLE_GC_S
+    at = robot.text.index("\n", at)  # the end of that line
+    for k in range(args.pauses):
+        await asyncio.sleep(IDLE_GC_S)
+        await keystroke(robot, at + k, at + k, "#", "robot file, a keystroke after an idle pause")
+    if args.pauses:
+        lat = [e.pop("latency") for e in every_edit if e["label"] == "robot file, a keystroke after an idle pause"]
+        results["keystroke"]["robot file, a keystroke after an idle pause"] = summary(lat)
 
     results["memory"] = memory(pid)
-    if args.edits_out:
-        Path(args.edits_out).write_text(json.dumps(every_edit) + "\n", encoding="utf-8")
 
     # ----- memory while typing: mixed edits (typing in Python, renaming an action back and forth,
     # typing in the task file), each undone by the next; RSS after the first 100 and after all of them
@@ -359,16 +389,21 @@ async def run(args) -> dict:
         lat, rss = [], {}
         for k in range(1, args.memory_edits + 1):
             doc, start, end, new = next(stream)
-            fut = wait_for(doc.uri, doc.version + 1)
-            t0 = time.perf_counter()
-            doc.edit(start, end, new)
-            lat.append(await asyncio.wait_for(fut, TIMEOUT) - t0)
+            edit = await keystroke(doc, start, end, new, "mixed edits (memory run)")
+            lat.append(edit.pop("latency"))
             if k in (100, args.memory_edits) or k % 1000 == 0:
                 rss[k] = memory(pid).get("VmRSS_MB")
-            await asyncio.sleep(args.gap)
         results["keystroke"][f"mixed edits ({args.memory_edits}, memory run)"] = summary(lat)
+        worst = max((e for e in every_edit if e["label"] == "mixed edits (memory run)"), key=lambda e: e["latency_ms"])
+        if "server_cpu_ms" in worst:
+            cpu = [e["server_cpu_ms"] for e in every_edit if e["label"] == "mixed edits (memory run)"]
+            results["keystroke"][f"mixed edits ({args.memory_edits}, memory run)"].update(
+                server_cpu_p95_ms=round(percentile(cpu, 0.95), 2), server_cpu_max_ms=round(max(cpu), 2),
+                slowest={k: worst.get(k) for k in SLOWEST_KEYS})
         results["memory_while_typing"] = {"VmRSS_MB_after_edits": rss,
                                           "growth_after_100": round(rss[args.memory_edits] / rss[100] - 1, 4)}
+    if args.edits_out:
+        Path(args.edits_out).write_text(json.dumps(every_edit) + "\n", encoding="utf-8")
     await client.shutdown_async(None)
     client.exit(None)
     try:
@@ -393,12 +428,18 @@ def describe(result) -> str:
     return type(result).__name__
 
 
-def schedstat(pid: int) -> tuple[int, int] | None:
-    """(ns on a CPU, ns runnable but waiting for one) of the server's main thread, from /proc: how
-    much of a keystroke's latency was the server's work, and how much the machine's other load."""
+def schedstat(pid: int | None = None, every_thread: bool = False) -> tuple[int, int] | None:
+    """(ns on a CPU, ns runnable but waiting for one) of a process's main thread (this one's without a
+    pid), or the sum over its threads, from /proc: how much of a keystroke's latency was the server's
+    work, and how much the machine's other load."""
+    base = Path(f"/proc/{pid if pid is not None else 'self'}")
     try:
-        run, wait, _ = Path(f"/proc/{pid}/schedstat").read_text().split()
-        return int(run), int(wait)
+        paths = list((base / "task").glob("*/schedstat")) if every_thread else [base / "schedstat"]
+        run = wait = 0
+        for p in paths:
+            r, w, _ = p.read_text().split()
+            run, wait = run + int(r), wait + int(w)
+        return run, wait
     except (OSError, ValueError):
         return None
 
@@ -524,6 +565,8 @@ def main(argv: list[str] | None = None) -> int:
                                          "'python -m cProfile -o server.prof -m tdl_lsp.server')")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     ap.add_argument("--edits-out", help="write every measured keystroke (label, version, latency) to this JSON file")
+    ap.add_argument("--pauses", type=int, default=5,
+                    help="keystrokes each typed after a pause of the server's idle time (IDLE_GC_S)")
     ap.add_argument("--memory-edits", type=int, default=0,
                     help="then this many mixed edits, with the server's RSS after the first 100 and the last")
     ap.add_argument("--profile", action="store_true", help="profile the workload in-process instead")
@@ -556,7 +599,10 @@ def main(argv: list[str] | None = None) -> int:
             w = s["slowest"]
             print(f"      server main thread CPU p95 {s['server_cpu_p95_ms']:6.2f} ms, max {s['server_cpu_max_ms']:6.2f} ms; "
                   f"the slowest keystroke: {w['latency_ms']:.1f} ms = {w['server_cpu_ms']:.1f} ms CPU + "
-                  f"{w['server_wait_ms']:.1f} ms waiting for a CPU (+ the rest: idle, client)")
+                  f"{w['server_wait_ms']:.1f} ms waiting for a CPU (+ the rest: idle, client); until its "
+                  f"diagnostics arrived {w.get('server_cpu_to_publish_ms') or 0:.1f} ms CPU + {w.get('server_wait_to_publish_ms') or 0:.1f} "
+                  f"ms waiting, every server thread {w.get('server_all_threads_cpu_ms') or 0:.1f} ms CPU, the client waiting "
+                  f"{w.get('client_wait_ms') or 0:.1f} ms for a CPU")
     for label, s in results["requests"].items():
         print(f"  {label:12s} p50 {s['p50_ms']:7.2f} ms  p95 {s['p95_ms']:7.2f} ms  max {s['max_ms']:7.2f} ms  "
               f"({s['result']})")
