@@ -40,13 +40,20 @@ DEBOUNCE_S = 0.004
 # made is collected right before the freeze by a collection that traverses only what is not frozen
 # yet, i.e. what the edit made (`settle`, which also drops what pygls would keep of each keystroke):
 # frozen, it would stay until the next full collection, and the server would grow while the user
-# types. What becomes cyclic garbage only after being frozen is reclaimed by a full collection when the
-# server has been idle for IDLE_GC_S, at most every FULL_GC_S.
+# types. What becomes cyclic garbage only after being frozen is next to nothing (60 objects over 800
+# mixed edits, tests/lsp/test_memory.py), while a full collection traverses every object of the server
+# (40-90 ms of CPU on the 22.8k-line workspace, 175 ms once jedi is loaded, under load) and a keystroke
+# typed while it runs waits for its end: so it is run only when there is garbage worth it, when the
+# server has been idle for IDLE_GC_S, at most every FULL_GC_S: after `settle` froze what a large
+# document's parse made without collecting it (SETTLE_COLLECT_MAX), or once FULL_GC_EDITS publishes
+# were settled since the last one. (Telling frozen garbage from growth would take a walk over every
+# frozen object: gc.get_freeze_count alone costs 25 ms on 300k objects.)
 IDLE_GC_S = 2.0
 # jedi (Python completion in code blocks) takes about a second to load: it is loaded in a thread the
 # first time the server is idle (IDLE_GC_S without an edit) with robots indexed, so that neither
 # start-up nor typing competes with it (a code-block request before that loads it itself).
 FULL_GC_S = 30.0
+FULL_GC_EDITS = 10_000
 # The next round of a large document's Python warnings (python_code.LINT_BUDGET_S) after a publish.
 LINT_AGAIN_S = 0.05
 # `settle` freezes without collecting when more objects than this were made since the last freeze
@@ -66,6 +73,8 @@ class TdlServer(LanguageServer):
         self.shutdown_received = False
         self._idle: asyncio.TimerHandle | None = None
         self._last_full_gc = time.monotonic()
+        self._settled = 0  # publishes settled since the last full collection
+        self._frozen_uncollected = False  # something was frozen without a collection since (`settle`)
         self._warmed = False  # python_code.warm_up started
         self.warm = False  # and finished
         self.exit_code = 0  # 1 after an `exit` that no `shutdown` preceded; 0 too when stdin just closes
@@ -97,12 +106,18 @@ class TdlServer(LanguageServer):
         self._idle = None
         if not self._warmed and self.state.ws.robots():  # idle, and robots with code to complete in
             self._warmed = True  # load jedi (about a second) off the request path, once
-            threading.Thread(target=self._warm_up, name="tdl-python-warm-up", daemon=True).start()
-        if time.monotonic() - self._last_full_gc > FULL_GC_S:
+            threading.Thread(target=self._warm_up, args=(asyncio.get_event_loop(),), name="tdl-python-warm-up",
+                             daemon=True).start()
+        if time.monotonic() - self._last_full_gc > FULL_GC_S and self.full_gc_due():
             gc.unfreeze()
             gc.collect()
             gc.freeze()
             self._last_full_gc = time.monotonic()
+            self._settled, self._frozen_uncollected = 0, False
+
+    def full_gc_due(self) -> bool:
+        """Whether frozen objects may hold cyclic garbage worth a full collection (see FULL_GC_EDITS)."""
+        return self._frozen_uncollected or self._settled >= FULL_GC_EDITS
 
     def publish(self) -> None:
         self._pending = None
@@ -167,11 +182,23 @@ class TdlServer(LanguageServer):
             # A large document's Python warnings are linted a budget at a time: publish again soon.
             self.schedule(delay=LINT_AGAIN_S, lint_round=True)
 
-    def _warm_up(self) -> None:
+    def _warm_up(self, loop: asyncio.AbstractEventLoop | None = None) -> None:
         try:
             python_code.warm_up()
         finally:
+            if loop is not None:
+                try:
+                    loop.call_soon_threadsafe(self._freeze_warm_up)
+                except RuntimeError:  # the loop is closed: the server is ending
+                    pass
             self.warm = True  # (tdl/memory reports it: what jedi loads is not growth)
+
+    def _freeze_warm_up(self) -> None:
+        """What the warm-up thread loaded (jedi, parso's grammar, the builtins' and the stub's
+        inference: ~130k long-lived objects, ~700 of them garbage) is frozen as it is: collected, it
+        would cost the settle of the next keystroke 30-50 ms of traversal (no reason for a full
+        collection either: `full_gc_due`)."""
+        gc.freeze()
 
     def settle(self) -> None:
         """After a publish: free the cyclic garbage made since the last freeze, then freeze what
@@ -192,9 +219,11 @@ class TdlServer(LanguageServer):
             # so they are frozen as they are, and the little cyclic garbage among them is left to the
             # next full collection when idle (`idle_gc`).
             gc.freeze()
+            self._frozen_uncollected = True
             return
         gc.collect()
         gc.freeze()
+        self._settled += 1
 
     def _refresh_supported(self) -> bool:
         caps = self.client_capabilities.workspace

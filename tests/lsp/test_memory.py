@@ -67,3 +67,83 @@ async def test_memory_stays_flat_over_a_thousand_edits(start_session):
                f"edits: {after['tracked']} + {after['frozen']}; cyclic garbage then: {leaked}")
     assert leaked < 2000, figures
     assert grown < 3000, figures
+
+
+class _Collector:
+    """Stands in for the gc module's collect/freeze/unfreeze (`tdl_lsp.server` calls them): records
+    the calls, does nothing (the test process is not frozen)."""
+
+    def __init__(self, monkeypatch) -> None:
+        import gc
+
+        self.calls: list[str] = []
+        for name in ("collect", "freeze", "unfreeze"):
+            monkeypatch.setattr(gc, name, lambda *a, _name=name: self.calls.append(_name) or 0)
+
+    def full(self) -> int:
+        """How many full collections (unfreeze, collect, freeze) were made."""
+        return sum(1 for k in range(len(self.calls) - 2) if self.calls[k:k + 3] == ["unfreeze", "collect", "freeze"])
+
+
+def _idle_server():
+    from tdl_lsp import server as S
+
+    ls = S.TdlServer()
+    ls._warmed = True  # (no warm-up thread)
+    ls._last_full_gc = time.monotonic() - S.FULL_GC_S - 1  # a full collection would be allowed
+    return S, ls
+
+
+def test_the_idle_full_collection_waits_for_garbage_worth_it(monkeypatch):
+    """Publishes settled as usual (collected, then frozen) leave next to no frozen garbage: the server
+    idle after them does not traverse every object (a keystroke typed then waited for it). It does
+    after a freeze without a collection (a large document's first parse), and after FULL_GC_EDITS."""
+    gc_calls = _Collector(monkeypatch)
+    S, ls = _idle_server()
+    for _ in range(100):
+        ls.settle()
+    ls.idle_gc()
+    assert gc_calls.full() == 0 and gc_calls.calls.count("collect") == 100
+
+    monkeypatch.setattr(S, "SETTLE_COLLECT_MAX", -1)  # what the next settle finds is "a large parse"
+    ls.settle()
+    assert gc_calls.calls[-1] == "freeze" and gc_calls.calls.count("collect") == 100  # frozen as it was
+    ls.idle_gc()
+    assert gc_calls.full() == 1
+    ls.idle_gc()  # (at most every FULL_GC_S)
+    assert gc_calls.full() == 1
+
+    monkeypatch.setattr(S, "SETTLE_COLLECT_MAX", 500_000)
+    monkeypatch.setattr(S, "FULL_GC_EDITS", 50)
+    for _ in range(49):
+        ls.settle()
+    ls._last_full_gc = time.monotonic() - S.FULL_GC_S - 1
+    ls.idle_gc()
+    assert gc_calls.full() == 1
+    ls.settle()
+    ls.idle_gc()
+    assert gc_calls.full() == 2
+
+
+def test_what_the_warm_up_loaded_is_frozen_on_the_server_loop(monkeypatch):
+    """jedi's warm-up thread makes ~130k long-lived objects: the loop freezes them as soon as it is
+    done, without a collection (the settle of the next keystroke would otherwise traverse them all)."""
+    from tdl_lsp import python_code
+
+    monkeypatch.setattr(python_code, "warm_up", lambda: None)
+    gc_calls = _Collector(monkeypatch)
+    S, ls = _idle_server()
+
+    class Loop:
+        def __init__(self) -> None:
+            self.soon = []
+
+        def call_soon_threadsafe(self, fn, *args):
+            self.soon.append((fn, args))
+
+    loop = Loop()
+    ls._warm_up(loop)
+    assert ls.warm and len(loop.soon) == 1
+    fn, args = loop.soon[0]
+    fn(*args)
+    assert gc_calls.calls == ["freeze"]
