@@ -193,11 +193,22 @@ class TdlServer(LanguageServer):
                     pass
             self.warm = True  # (tdl/memory reports it: what jedi loads is not growth)
 
+    def code_request(self, fn, *args):
+        """`fn(*args)`, a request inside a code block (tdl_lsp.python_code: jedi). One that comes before
+        the warm-up thread loads jedi (the server not idle yet) loads it itself: what it loaded is
+        frozen as the warm-up's is (`_freeze_warm_up`)."""
+        loaded = "jedi" in sys.modules
+        try:
+            return fn(*args)
+        finally:
+            if not loaded and "jedi" in sys.modules:
+                self._freeze_warm_up()
+
     def _freeze_warm_up(self) -> None:
-        """What the warm-up thread loaded (jedi, parso's grammar, the builtins' and the stub's
-        inference: ~130k long-lived objects, ~700 of them garbage) is frozen as it is: collected, it
-        would cost the settle of the next keystroke 30-50 ms of traversal (no reason for a full
-        collection either: `full_gc_due`)."""
+        """What the warm-up thread (or the first code request: `code_request`) loaded (jedi, parso's
+        grammar, the builtins' and the stub's inference: ~130k long-lived objects, ~700 of them garbage)
+        is frozen as it is: collected, it would cost the settle of the next keystroke 30-50 ms of
+        traversal (no reason for a full collection either: `full_gc_due`)."""
         gc.freeze()
 
     def settle(self) -> None:
@@ -529,7 +540,7 @@ def completion(ls: TdlServer, params: lsp.CompletionParams):
     uri = params.text_document.uri
     pos = _pos(ls, uri, params.position)
     trigger = params.context.trigger_character if params.context else None
-    in_code = python_code.completion(ls.state, uri, pos, trigger)  # inside setup:/actions/nodes: jedi
+    in_code = ls.code_request(python_code.completion, ls.state, uri, pos, trigger)  # in setup:/actions/nodes: jedi
     return in_code if in_code is not None else features.completion(ls.state, uri, pos)
 
 
@@ -538,7 +549,7 @@ def completion(ls: TdlServer, params: lsp.CompletionParams):
 def definition(ls: TdlServer, params: lsp.DefinitionParams):
     uri = params.text_document.uri
     pos = _pos(ls, uri, params.position)
-    in_code = python_code.definition(ls.state, uri, pos)
+    in_code = ls.code_request(python_code.definition, ls.state, uri, pos)
     return in_code if in_code is not None else features.definition(ls.state, uri, pos)
 
 
@@ -561,7 +572,7 @@ def document_highlight(ls: TdlServer, params: lsp.DocumentHighlightParams):
 def hover(ls: TdlServer, params: lsp.HoverParams):
     uri = params.text_document.uri
     pos = _pos(ls, uri, params.position)
-    in_code = python_code.hover(ls.state, uri, pos)
+    in_code = ls.code_request(python_code.hover, ls.state, uri, pos)
     return in_code if in_code is not False else features.hover(ls.state, uri, pos)
 
 
@@ -614,7 +625,7 @@ def semantic_tokens(ls: TdlServer, params: lsp.SemanticTokensParams):
 def signature_help(ls: TdlServer, params: lsp.SignatureHelpParams):
     uri = params.text_document.uri
     pos = _pos(ls, uri, params.position)
-    in_code = python_code.signature_help(ls.state, uri, pos)
+    in_code = ls.code_request(python_code.signature_help, ls.state, uri, pos)
     return in_code if in_code is not False else features.signature_help(ls.state, uri, pos)
 
 

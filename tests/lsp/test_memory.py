@@ -147,3 +147,24 @@ def test_what_the_warm_up_loaded_is_frozen_on_the_server_loop(monkeypatch):
     fn, args = loop.soon[0]
     fn(*args)
     assert gc_calls.calls == ["freeze"]
+
+
+def test_a_code_request_that_loads_jedi_freezes_what_it_loaded(monkeypatch):
+    """A code-block request before the warm-up loads jedi itself: what it loaded is frozen at once,
+    as the warm-up's is; later requests (jedi loaded) freeze nothing."""
+    import sys
+    import types
+
+    gc_calls = _Collector(monkeypatch)
+    S, ls = _idle_server()
+    monkeypatch.setitem(sys.modules, "jedi", None)  # (whatever jedi was here is back after the test)
+    del sys.modules["jedi"]
+
+    def loads_jedi(x):
+        sys.modules["jedi"] = types.ModuleType("jedi")
+        return x + 1
+
+    assert ls.code_request(loads_jedi, 1) == 2
+    assert gc_calls.calls == ["freeze"]
+    assert ls.code_request(lambda x: x, 3) == 3
+    assert gc_calls.calls == ["freeze"]
