@@ -183,37 +183,39 @@ def test_a_lint_round_that_finds_nothing_new_changes_nothing(monkeypatch):
 
 
 def test_a_change_is_applied_as_pygls_applies_it():
+    from pygls.workspace.position_codec import PositionCodec
     from pygls.workspace.text_document import TextDocument
 
     from tdl_lsp.text_sync import FastTextDocument
 
     rnd = random.Random(7)
-    alphabet = ["a", "b", " ", "\n", "\n", "é", "😋"]
-    for encoding in ("utf-16", "utf-8", "utf-32"):
-        from pygls.workspace.position_codec import PositionCodec
+    # (the second: mostly ASCII lines, whose columns are converted without pygls's loop, and longer
+    # runs of edits, each on the text the previous one spliced)
+    for alphabet, edits in ((["a", "b", " ", "\n", "\n", "é", "😋"], 5), (["a", "b", " ", "\n", "x"] * 6 + ["é"], 20)):
+        for encoding in ("utf-16", "utf-8", "utf-32"):
+            codec = PositionCodec(encoding=encoding)
+            for _ in range(100):
+                text = "".join(rnd.choice(alphabet) for _ in range(rnd.randint(0, 60)))
+                if rnd.random() < 0.1:
+                    text += rnd.choice(["\r\n", "\r", "\v", "\u2028"])  # other line breaks: pygls's way
+                plain = TextDocument("file:///p", text, sync_kind=lsp.TextDocumentSyncKind.Incremental,
+                                     position_codec=codec)
+                fast = FastTextDocument("file:///p", text, sync_kind=lsp.TextDocumentSyncKind.Incremental,
+                                        position_codec=codec)
+                for _ in range(edits):
+                    n = plain.source.count("\n") + 2
+                    a = lsp.Position(line=rnd.randint(0, n), character=rnd.randint(0, 8))
+                    b = lsp.Position(line=max(a.line + rnd.randint(-1, 2), 0), character=rnd.randint(0, 8))
+                    new = "".join(rnd.choice(alphabet) for _ in range(rnd.randint(0, 4)))
 
-        codec = PositionCodec(encoding=encoding)
-        for _ in range(100):
-            text = "".join(rnd.choice(alphabet) for _ in range(rnd.randint(0, 60)))
-            if rnd.random() < 0.1:
-                text += rnd.choice(["\r\n", "\r", "\v", "\u2028"])  # other line breaks: pygls's way
-            plain = TextDocument("file:///p", text, sync_kind=lsp.TextDocumentSyncKind.Incremental, position_codec=codec)
-            fast = FastTextDocument("file:///p", text, sync_kind=lsp.TextDocumentSyncKind.Incremental,
-                                    position_codec=codec)
-            for _ in range(5):
-                n = plain.source.count("\n") + 2
-                a = lsp.Position(line=rnd.randint(0, n), character=rnd.randint(0, 8))
-                b = lsp.Position(line=max(a.line + rnd.randint(-1, 2), 0), character=rnd.randint(0, 8))
-                new = "".join(rnd.choice(alphabet) for _ in range(rnd.randint(0, 4)))
+                    def change():
+                        return lsp.TextDocumentContentChangePartial(
+                            range=lsp.Range(start=lsp.Position(line=a.line, character=a.character),
+                                            end=lsp.Position(line=max(b.line, 0), character=b.character)), text=new)
 
-                def change():
-                    return lsp.TextDocumentContentChangePartial(
-                        range=lsp.Range(start=lsp.Position(line=a.line, character=a.character),
-                                        end=lsp.Position(line=max(b.line, 0), character=b.character)), text=new)
-
-                plain.apply_change(change())
-                fast.apply_change(change())
-                assert fast.source == plain.source
+                    plain.apply_change(change())
+                    fast.apply_change(change())
+                    assert fast.source == plain.source
 
 
 def _large_robot(rnd: random.Random, i: int) -> str:
