@@ -547,7 +547,8 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
     cached = _LINTED.get(doc.file)
     if cached is not None and cached.doc is doc and not cached.pending:
         return cached.out
-    if cached is not None:
+    resuming = cached is not None and cached.doc is doc  # the next round of a lint still pending
+    if cached is not None and not resuming:
         out = _lint_edit(doc, cached)
         if out is not None:
             return out
@@ -556,14 +557,14 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
     robots: dict[int, tuple[Robot, list[Diagnostic], list[tuple]]] = {}  # id -> (robot, warnings, block keys)
     blocks: dict[tuple, tuple[int, list[Diagnostic]]] = {}
     deadline = None
-    if sum(len(r.simple_actions) + len(r.ros_nodes) + 1 for r in doc.robots) > LINT_BUDGETED_BLOCKS:
+    if resuming or sum(len(r.simple_actions) + len(r.ros_nodes) + 1 for r in doc.robots) > LINT_BUDGETED_BLOCKS:
         deadline = time.monotonic() + LINT_BUDGET_S
     linted = 0
     pending = False
     out: list[Diagnostic] = []
     partial: dict[int, tuple[Robot, list[Diagnostic]]] = {}
     start = 0
-    if cached is not None and cached.doc is doc:
+    if resuming:
         # The next round of the same document: the robots before the first one left are done (their
         # warnings are the start of `out`); the dicts go on (each robot and block is the same again).
         start, done = cached.resume
@@ -576,6 +577,14 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
             out.extend(hit[1])
             for key in hit[2]:  # its blocks stay known by text too (the robot may move next time)
                 blocks[key] = old_blocks[key]
+            continue
+        if pending:
+            # This round's budget is spent (`resume` is the robot it ran out in): a robot left is kept
+            # as the last round left it, or not reached yet (in neither dict: no warnings so far), for
+            # the next rounds; no more work per robot than this (a round of a 60k-robot document).
+            part = partial.get(id(robot))
+            if part is not None and part[0] is robot:
+                out.extend(part[1])
             continue
         mine: list[Diagnostic] = []
         keys: list[tuple] = []
@@ -610,7 +619,8 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
         out.extend(mine)
     if len(_LINTED) > 64:
         _LINTED.clear()
-    _LINTED[doc.file] = _Linted(doc, out, robots, blocks, pending, resume or (0, 0), 0, partial)
+    _LINTED[doc.file] = _Linted(doc, out, robots, blocks, pending, resume or (0, 0),
+                                cached.edits if resuming else 0, partial)
     return out
 
 
@@ -637,8 +647,10 @@ def _lint_edit(doc: Document, cached: _Linted) -> list[Diagnostic] | None:
     def count(r: Robot) -> int:  # how many of `out` are the robot's
         hit = robots.get(id(r))
         if hit is None or hit[0] is not r:
-            hit = partial[id(r)]
-            if hit[0] is not r:
+            hit = partial.get(id(r))
+            if hit is None or hit[0] is not r:
+                if cached.pending:
+                    return 0  # not reached yet by the lint still pending: none of `out`
                 raise KeyError(id(r))
         return len(hit[1])
 

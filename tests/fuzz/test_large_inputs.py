@@ -211,6 +211,39 @@ def test_lint_budget_finishes_with_what_an_unbudgeted_lint_finds(monkeypatch):
     assert calls < _calls(lambda: (python_code._LINTED.clear(), python_code.lint_document(moved))) / 5
 
 
+def test_each_lint_round_lints_the_next_blocks_and_reads_no_robot_beyond(monkeypatch):
+    """A round of a large document's pending lint (the server's: lint_more on the same document) goes
+    on where the last one stopped, one budget's worth of blocks at a time, and stops reading robots
+    when its budget is spent: N robots' blocks take about N rounds of about the same work each, not a
+    pass over every robot per round (a 60k-robot document's round cost ~0.2 s), nor rounds that lint
+    nothing (they went through the edit lint, which only counts versions)."""
+    monkeypatch.setattr(python_code, "LINT_BUDGETED_BLOCKS", 10)
+    monkeypatch.setattr(python_code, "LINT_BUDGET_S", 0.0)  # one block per round
+    reads = [0]  # robots a round looks into (each one's names are looked up once)
+    known_names = python_code.known_names
+
+    def counted(robot, kind):
+        reads[0] += 1
+        return known_names(robot, kind)
+
+    monkeypatch.setattr(python_code, "known_names", counted)
+    for n in (40, 160):
+        doc = parser.parse_document("file:///r.tdl", "".join(
+            f"robot r{i}:\n    simpleAction a{i}(x):\n        return y{i}\n" for i in range(n)))
+        python_code._LINTED.clear()
+        python_code.lint_source.cache_clear()
+        first = python_code.lint_document(doc)
+        assert len(first) == 1 and python_code.lint_pending([doc.file])
+        rounds, reads[0] = 0, 0
+        while python_code.lint_pending([doc.file]):
+            rounds += 1
+            assert rounds <= n
+            python_code.lint_more(doc)
+        assert rounds == n - 1  # one block each (the first call linted one)
+        assert reads[0] <= 4 * rounds  # the robots it lints and stops at (3 a round), not all the others
+        assert len(python_code.lint_document(doc)) == n  # an undefined name per action
+
+
 def test_a_publish_converts_only_the_diagnostics_that_changed():
     s = ServerState()
     uri = "file:///tmp/e.tdl"
