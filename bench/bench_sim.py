@@ -116,7 +116,8 @@ def full_run(project: Path, mission: Path, build: Path, speed: float, hosting: l
         bridge = 1000 * sum(v for pid, v in spent.items() if "sim.bridge" in c1[pid][0]) / (t1 - t0)
     return {"code": proc.returncode, "wall": wall, "rtf": float(rtf[-1]) if rtf else nan,
             "mission_sim_s": float(took[-1][0]) if took else nan, "mission_rtf": float(took[-1][2]) if took else nan,
-            "cpu_ms_per_sim_s": cpu, "bridge_ms_per_sim_s": bridge, "tail": out[-1500:], "final": final_poses(record)}
+            "cpu_ms_per_sim_s": cpu, "bridge_ms_per_sim_s": bridge, "tail": out[-1500:], "final": final_poses(record),
+            "stats": trajectory_stats(record)}
 
 
 def tree_cpu(root: int) -> dict[int, tuple[str, float]]:
@@ -155,6 +156,31 @@ def final_poses(record: Path) -> dict:
     return out
 
 
+def trajectory_stats(record: Path) -> dict:
+    """name -> (heading reversals, path length in m) of each robot's recorded trajectory (a sample
+    every 0.2 s of sim time). A control loop that oscillates turns one way and then the other again
+    and again: the reversals count the sign changes of the heading between samples (turns under
+    0.02 rad per sample are not counted), so a run's count against the count of the same mission at
+    --speed 1 shows oscillation that real time does not."""
+    out = {}
+    for f in record.glob("trajectory_*.csv"):
+        name = f.stem[len("trajectory_"):]
+        rows = [line.split(",") for line in f.read_text().strip().splitlines()[1:]]
+        if name == "ball" or len(rows) < 2:
+            continue
+        pts = [(float(x), float(y), float(yaw)) for _, x, y, yaw in rows]
+        reversals, sign, length = 0, 0, 0.0
+        for (x0, y0, a0), (x1, y1, a1) in zip(pts, pts[1:]):
+            length += math.dist((x0, y0), (x1, y1))
+            turn = math.remainder(a1 - a0, math.tau)
+            if abs(turn) >= 0.02:
+                s = 1 if turn > 0 else -1
+                reversals += sign != 0 and s != sign
+                sign = s
+        out[name] = (reversals, length)
+    return out
+
+
 def hosting(mode: str, n: int) -> list[str]:
     return {"own": [], "robot": ["--processes", str(n)], "container": ["--container"]}[mode]
 
@@ -168,7 +194,8 @@ def main() -> int:
     ap.add_argument("--clock-hz", type=float, nargs="+", default=[None],
                     help="/clock rates to compare, interleaved (default: the bridge's own)")
     ap.add_argument("--no-reference", action="store_true",
-                    help="skip the 4-robot reference run at --speed 1 (the control loops at real time)")
+                    help="skip the reference runs at --speed 1 (the control loops at real time, hosted as the first "
+                         "of --modes), against which final poses, heading reversals and path lengths are compared")
     args = ap.parse_args()
     rows = []
     print(f"load average before: {os.getloadavg()[0]:.1f} (2 cores here; other work may be running)")
@@ -181,9 +208,17 @@ def main() -> int:
             else:
                 project, mission = team_project(Path(tmp) / f"team{n}", max(1, n // 4))
             reference = None
-            if n == 4 and not args.no_reference:  # the control loops at real time: what stable looks like
-                reference = full_run(project, mission, Path(tmp) / "build-ref", 1.0, [])
-                rows.append((n, "own", "at --speed 1: mission, sim seconds", reference["mission_sim_s"], ""))
+            if not args.no_reference:  # the control loops at real time: what stable looks like
+                first = args.modes[0]  # hosted as the first mode compared
+                reference = full_run(project, mission, Path(tmp) / f"build{n}-ref", 1.0, hosting(first, n))
+                if reference["code"] != 0:
+                    print(f"[{n} robots, {first} at --speed 1] tdl sim exited {reference['code']}: no comparison"
+                          f"\n{reference['tail']}", file=sys.stderr)
+                    reference = None
+                else:
+                    rows.append((n, first, "at --speed 1: mission, sim seconds", reference["mission_sim_s"], ""))
+                    rows.append((n, first, "at --speed 1: heading reversals, sum",
+                                 sum(v[0] for v in reference["stats"].values()), ""))
             for mode, hz in [(m, hz) for m in args.modes for hz in args.clock_hz]:
                 load = os.getloadavg()[0]
                 clock = ["--clock-hz", f"{hz:g}"] if hz else []
@@ -201,10 +236,18 @@ def main() -> int:
                 rows.append((n, mode, "CPU ms per sim second, the bridge", r["bridge_ms_per_sim_s"], ""))
                 rows.append((n, mode, "tdl sim, wall seconds (build to exit)", r["wall"], "<= 60" if n == 4 else ""))
                 rows.append((n, mode, "load average at start (1 min)", load, ""))
+                if r["code"] != 0:
+                    continue
                 if reference is not None and reference["final"] and r["final"]:
                     common = set(reference["final"]) & set(r["final"])
                     worst = max(math.dist(reference["final"][k], r["final"][k]) for k in common)
                     rows.append((n, mode, "final poses vs --speed 1, max (m)", worst, ""))
+                if r["stats"]:
+                    rows.append((n, mode, "heading reversals, sum over robots", sum(v[0] for v in r["stats"].values()), ""))
+                if reference is not None and reference["stats"] and r["stats"]:
+                    common = set(reference["stats"]) & set(r["stats"])
+                    longer = max(r["stats"][k][1] - reference["stats"][k][1] for k in common)
+                    rows.append((n, mode, "path longer than at --speed 1, max (m)", longer, ""))
     print(f"\n{'robots':>6}  {'hosting':<12} {'measure':<40} {'value':>9}  target")
     for n, mode, what, value, target in rows:
         print(f"{n:>6}  {mode:<12} {what:<40} {value:>9.2f}  {target}")

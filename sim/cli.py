@@ -104,6 +104,24 @@ class Processes:
                 time.sleep(0.05)
 
 
+def heartbeat_period(speed: float) -> float:
+    """The robots' heartbeat period (sim s) at `--speed` (0: unpaced). Heartbeats, and the time a
+    silent robot is lost, scale with the speed: at 5x real time a robot process starved of the CPU
+    for a second must not be declared lost."""
+    return 0.25 * max(1.0, speed / 2.0) if speed > 0 else 1.0
+
+
+def max_lag(beat: float) -> float:
+    """How far (sim s) the world may run ahead of the robots' heartbeat stamps before it waits for
+    them. A heartbeat's stamp is up to one period old when it arrives, so the bound must exceed the
+    period (or the world would wait for a heartbeat that only its own next step can make due); half
+    a second more than that lets a robot handle what the world did in the meantime before it moves
+    on. Unpaced, with a team of 20 in one process, 3 s let an award take 3-7 s of sim time to start
+    the robots' actions (0.35 s at --speed 1) and the mission 37-40 s against 31; with 1.5 s it took
+    32.6 s at the same real-time factor."""
+    return max(1.5, beat + 0.5)
+
+
 def run(args) -> int:
     from tdl_cli.mission import MissionFileError, load_tasks, make_submit, read_mission_file, settled
 
@@ -167,9 +185,7 @@ def run(args) -> int:
             print(f"[{label}] {line}", flush=True)
 
     speed = args.speed
-    beat = 0.25 * max(1.0, speed / 2.0) if speed > 0 else 1.0
-    # heartbeats (and the time a silent robot is lost) scale with the speed: at 5x real time a
-    # robot process starved of the CPU for a second must not be declared lost
+    beat = heartbeat_period(speed)
     params = [f"heartbeat_period:={beat:.3f}", f"lost_timeout:={10 * beat:.3f}", f"election_delay:={6 * beat:.3f}",
               f"bid_window:={10 * beat:.3f}", f"ack_timeout:={10 * beat:.3f}",  # closes early when all bid
               f"tick_period:={0.2 * beat:.3f}"]  # 5 ticks a heartbeat, as by default
@@ -182,7 +198,7 @@ def run(args) -> int:
     signal.signal(signal.SIGTERM, terminate)
     try:
         bridge = [sys.executable, "-m", "sim.bridge", "--world", str(world_path), "--speed", str(speed),
-                  "--seed", str(args.seed)]
+                  "--seed", str(args.seed), "--max-lag", f"{max_lag(beat):.3f}"]
         if args.clock_hz:
             bridge += ["--clock-hz", str(args.clock_hz)]
         if args.gui:

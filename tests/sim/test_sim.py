@@ -254,3 +254,15 @@ def test_the_bridge_rates_are_whole_physics_steps():
         assert r.steps * PHYSICS_DT == pytest.approx(1 / hz)
         assert 1 / (r.dt * r.odom_every) == pytest.approx(odom_hz)
         assert r.dt * r.fix_every == pytest.approx(0.2)
+
+
+def test_the_world_waits_for_heartbeats_only_once_they_are_overdue():
+    """The bridge waits while a robot's last heartbeat stamp is more than --max-lag behind the
+    world; a stamp is up to one heartbeat period old by construction, so a bound at or under the
+    period would stop the world until the robot was declared dead."""
+    from sim.cli import heartbeat_period, max_lag
+
+    for speed in (0, 0.5, 1, 2, 5, 8, 10, 20, 50, 100):
+        beat = heartbeat_period(speed)
+        assert max_lag(beat) >= beat + 0.5, speed
+    assert max_lag(heartbeat_period(0)) <= 2.0  # unpaced: tight enough that awards start promptly
