@@ -192,6 +192,15 @@ class _DocIndex:
         return sig
 
 
+SIGNATURE_VERSIONS = 8
+"""How many versions back `_Index.signature` looks for a signature of a name they did not change."""
+
+
+def _signature_of(impls) -> tuple:
+    """What the reference checks read of an action name's implementations (see `_Index.signature`)."""
+    return tuple((r.name, a.name, tuple(p.name for p in a.parameters)) for r, a in impls)
+
+
 class _Index:
     """Derived views of one version of the workspace, merged from the documents' own indexes.
 
@@ -255,6 +264,7 @@ class _Index:
         self._robot_order: dict[int, int] | None = None
         self._previous = previous
         self._signatures: dict[str, tuple] = {}
+        self._history: tuple[tuple[dict, set], ...] = ()
         # The same parts implement the same names (a keystroke that adds or removes none): the same keys.
         names = previous.action_names if previous is not None and self.name_parts is previous.name_parts \
             else self._names_after_edit(previous)
@@ -279,6 +289,10 @@ class _Index:
             self.changed_names = changed
             for p in parts:
                 p._changes = p._edit = None  # (they hold the previous version's part: versions must not chain)
+            # The signatures the last versions made, newest first, each with the names changed since:
+            # a name none of them changed keeps its object (a rename after a few keystrokes in code,
+            # which ask for none, finds those of the versions before them: not made again).
+            self._history = ((previous._signatures, changed),) + previous._history[:SIGNATURE_VERSIONS - 1]
 
     def _update_robots(self, previous: "_Index", robot_parts: tuple, replaced: list[int]) -> None:
         """The robot side from the previous version's when only the documents at `replaced` are new
@@ -395,15 +409,18 @@ class _Index:
 
     def signature(self, name: str) -> tuple:
         sig = self._signatures.get(name)
-        if sig is None and self._previous is not None and self.changed_names is not None \
-                and name not in self.changed_names:
-            sig = self._previous.signature(name)
-            self._signatures[name] = sig
         if sig is None:
-            sig = tuple((r.name, a.name, tuple(p.name for p in a.parameters)) for r, a in self.impls.get(name, ()))
-            prev = self._previous._signatures.get(name) if self._previous is not None else None
-            if prev == sig:
-                sig = prev
+            for signatures, changed in self._history:  # the versions before, while the name is the same
+                if name in changed:
+                    break
+                sig = signatures.get(name)
+                if sig is not None:
+                    break
+            if sig is None:
+                sig = _signature_of(self.impls.get(name, ()))
+                prev = self._previous._signatures.get(name) if self._previous is not None else None
+                if prev == sig:
+                    sig = prev
             self._signatures[name] = sig
         return sig
 

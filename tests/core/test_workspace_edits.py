@@ -124,3 +124,35 @@ def test_renaming_an_action_looks_up_only_the_tasks_that_use_it(tmp_path: Path, 
     assert using and others  # (composite tasks that use the name have other tasks too)
     assert all(s in looked_up for s in using)  # (tuples of the same set objects: equal)
     assert not [s for s in looked_up if s in others and s not in using]
+
+
+def test_a_rename_after_keystrokes_in_code_makes_only_the_changed_names_signatures(tmp_path: Path,
+                                                                                   monkeypatch) -> None:
+    """The signatures of a version are kept for the next ones while their names do not change: a rename
+    typed after keystrokes in code (whose versions ask for no signature) finds those of the names it did
+    not change in the versions before them, and makes only the renamed ones (and re-checks the same)."""
+    import tdl_core.workspace as workspace
+
+    files = make_workspace(tmp_path, robots=8, actions=10, composites=60, seed=1)
+    texts = {Path(p).name: Path(p).read_text(encoding="utf-8") for p in files}
+    ws = Workspace()
+    for f, t in texts.items():
+        ws.set_document(f, t)
+    ws.diagnostics()
+    text = texts["robot_03.tdl"]
+    m = re.search(r"simpleAction (\w+)\(", text)
+    renamed = text[:m.end(1)] + "Z" + text[m.end(1):]
+    code = text.index("\n", text.index("\n", m.end()) + 1)
+    typed = text[:code] + "  # typed" + text[code:]
+    for t in (renamed, text, typed, text):  # (the names' signatures made once; then two keystrokes in code)
+        ws.set_document("robot_03.tdl", t)
+        ws.diagnostics()
+    made = []
+    signature_of = workspace._signature_of
+    monkeypatch.setattr(workspace, "_signature_of", lambda impls: made.append(impls) or signature_of(impls))
+    ws.set_document("robot_03.tdl", renamed)
+    now = _key(ws.diagnostics())
+    changed = ws._index.changed_names
+    assert made and len(made) <= len(changed)  # (each changed name a referenced one at most once)
+    monkeypatch.undo()
+    assert now == _fresh({**texts, "robot_03.tdl": renamed})
