@@ -15,8 +15,9 @@ import re
 from itertools import islice
 
 from . import layout
-from .diagnostics import Diagnostic, Related
-from .model import CodeBlock, Document, Robot
+from .diagnostics import Diagnostic, Related, Severity
+from .model import (_LAZY_SLOT, ActionRef, CodeBlock, CompositeTask, Document, Parameter, PublishedTopic, Robot,
+                    RosNode, SimpleAction, Task)
 from .parser import parse_document
 from .text import Position, Range
 
@@ -42,11 +43,43 @@ def shared_ends(old, new) -> tuple[int, int]:
 _COLUMN_0 = re.compile(r"^[^ \t\f\r\n#]", re.M)
 
 
-def _top_level_starts(text: str) -> list[tuple[int, int]] | None:
+class _Starts:
+    """The (line, offset) of each top-level block, kept as two lists of ints: a keystroke in a
+    document of 60k blocks shifts the offsets after it (a list of ints), not 60k tuples that the
+    next garbage collection would traverse (~35 ms per keystroke). Indexing gives a (line, offset)
+    tuple; equal to another _Starts, or to a list of such tuples, with the same pairs."""
+
+    __slots__ = ("lines", "offsets")
+
+    def __init__(self, lines: list[int], offsets: list[int]) -> None:
+        self.lines, self.offsets = lines, offsets
+
+    def __len__(self) -> int:
+        return len(self.offsets)
+
+    def __getitem__(self, i: int) -> tuple[int, int]:
+        return self.lines[i], self.offsets[i]
+
+    def __iter__(self):
+        return zip(self.lines, self.offsets)
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, _Starts):
+            return self.lines == other.lines and self.offsets == other.offsets
+        return list(self) == list(other)
+
+    __hash__ = None  # (mutable, like the list it stands for)
+
+    def __repr__(self) -> str:
+        return f"_Starts({list(self)!r})"
+
+
+def _top_level_starts(text: str) -> _Starts | None:
     """(line, offset) of each top-level block, as `layout.top_level` finds them, for the usual file
     whose first item starts at column 0; found with one regular-expression scan instead of a line
     table. None otherwise (an indented first item): such a file is parsed whole."""
-    starts: list[tuple[int, int]] = []
+    lines: list[int] = []
+    offsets: list[int] = []
     line, pos = 0, 0
     for m in _COLUMN_0.finditer(text):
         at = m.start()
@@ -54,14 +87,15 @@ def _top_level_starts(text: str) -> list[tuple[int, int]] | None:
         pos = at
         end = text.find("\n", at)
         stripped = text[at: end if end != -1 else len(text)].rstrip(" \t\f\r")
-        if not starts or layout._could_start_item(stripped):
-            starts.append((line, at))
-    if not starts:
+        if not offsets or layout._could_start_item(stripped):
+            lines.append(line)
+            offsets.append(at)
+    if not offsets:
         return None
     first_content = _FIRST_CONTENT.search(text)
-    if first_content is None or first_content.start() != starts[0][1]:
+    if first_content is None or first_content.start() != offsets[0]:
         return None  # the first item is indented: let the whole-file parser decide the base level
-    return starts
+    return _Starts(lines, offsets)
 
 
 _FIRST_CONTENT = re.compile(r"^[ \t\f]*[^ \t\f\r\n#]", re.M)
@@ -93,11 +127,7 @@ def _common_suffix(a: str, b: str, limit: int) -> int:
     return lo
 
 
-def _offset(start: tuple[int, int]) -> int:
-    return start[1]
-
-
-def _top_level_starts_after_edit(old: str, old_starts: list[tuple[int, int]], text: str) -> list[tuple[int, int]] | None:
+def _top_level_starts_after_edit(old: str, old_starts: _Starts, text: str) -> _Starts | None:
     """`_top_level_starts(text)` from the previous text's: a line is a block start or not by its own
     content (the first one aside), so the starts before the edited lines are kept, those after them
     shifted, and only the edited lines scanned again. Equal to the whole scan (a test compares)."""
@@ -105,7 +135,7 @@ def _top_level_starts_after_edit(old: str, old_starts: list[tuple[int, int]], te
     return None if edit is None else edit[0]
 
 
-def _starts_after_edit(old: str, old_starts: list[tuple[int, int]], text: str):
+def _starts_after_edit(old: str, old_starts: _Starts, text: str):
     """(starts, k, rest, dl, delta) for `_top_level_starts_after_edit`: the new starts, the number of
     starts kept as they were (k >= 1: the first k, so blocks 0 .. k-2 are unchanged), the first old
     start after the edited lines (old_starts[rest:] are new starts[len(starts) - (len(old_starts) -
@@ -114,7 +144,8 @@ def _starts_after_edit(old: str, old_starts: list[tuple[int, int]], text: str):
     p = _common_prefix(old, text)
     s = _common_suffix(old, text, min(len(old), len(text)) - p)
     a = text.rfind("\n", 0, p) + 1  # the start of the first edited line
-    k = bisect.bisect_left(old_starts, a, key=_offset)  # starts before a: kept
+    old_lines, old_offsets = old_starts.lines, old_starts.offsets
+    k = bisect.bisect_left(old_offsets, a)  # starts before a: kept
     if k == 0:
         return None  # the first block's line is edited (or one comes before it): scan it all
     nl = old.find("\n", len(old) - s)  # the old text's first line wholly after the edit starts after it
@@ -124,8 +155,8 @@ def _starts_after_edit(old: str, old_starts: list[tuple[int, int]], text: str):
         e_old = nl + 1
     delta = len(text) - len(old)
     e_new = e_old + delta
-    starts = old_starts[:k]
-    line, pos = starts[-1][0], starts[-1][1]
+    lines, offsets = old_lines[:k], old_offsets[:k]
+    line, pos = lines[-1], offsets[-1]
     line += text.count("\n", pos, a)
     pos = a
     for m in _COLUMN_0.finditer(text, a, min(e_new, len(text))):
@@ -135,21 +166,24 @@ def _starts_after_edit(old: str, old_starts: list[tuple[int, int]], text: str):
         end = text.find("\n", at)
         stripped = text[at: end if end != -1 else len(text)].rstrip(" \t\f\r")
         if layout._could_start_item(stripped):
-            starts.append((line, at))
-    rest = bisect.bisect_left(old_starts, e_old, key=_offset)
+            lines.append(line)
+            offsets.append(at)
+    rest = bisect.bisect_left(old_offsets, e_old)
     dl = 0
-    if rest < len(old_starts):
+    if rest < len(old_offsets):
         dl = text.count("\n", a, e_new) - old.count("\n", a, e_old)
-        if dl == 0 and delta == 0:
-            starts.extend(old_starts[rest:])
-        elif dl == 0:
-            starts.extend([(ln, at + delta) for ln, at in old_starts[rest:]])
+        if dl == 0:
+            lines.extend(old_lines[rest:])
         else:
-            starts.extend([(ln + dl, at + delta) for ln, at in old_starts[rest:]])
+            lines.extend([ln + dl for ln in old_lines[rest:]])
+        if delta == 0:
+            offsets.extend(old_offsets[rest:])
+        else:
+            offsets.extend([at + delta for at in old_offsets[rest:]])
     first_content = _FIRST_CONTENT.search(text)
-    if first_content is None or first_content.start() != starts[0][1]:
+    if first_content is None or first_content.start() != offsets[0]:
         return None
-    return starts, k, rest, dl, delta
+    return _Starts(lines, offsets), k, rest, dl, delta
 
 
 def _shift(obj, dl: int):
@@ -245,11 +279,10 @@ class IncrementalParser:
         self._last.pop(file, None)
         if starts is None:
             return parse_document(file, text)
-        spans = []  # (first line, block text) per block
-        for i, (line, start) in enumerate(starts):
-            # A block's text runs to the start of the next one: blank lines and comments travel with it.
-            end = starts[i + 1][1] if i + 1 < len(starts) else len(text)
-            spans.append((line, text[start:end]))
+        # (first line, block text) per block. A block's text runs to the start of the next one: blank
+        # lines and comments travel with it.
+        offsets = starts.offsets
+        spans = list(zip(starts.lines, [text[a:b] for a, b in zip(offsets, offsets[1:] + [len(text)])]))
         cache = dict(zip(last.keys, last.entries)) if last is not None else {}
         fresh: dict[str, _Entry] = {}
         missing = sum(1 for _, key in spans if key not in cache)
@@ -398,7 +431,7 @@ class IncrementalParser:
                 cached = (doc.robots[0], 0, doc.robots[0])
             dl = m.first - 1
             if cached[1] != dl:  # the member moved: shift it once, and keep it shifted
-                cached = (cached[0], dl, _shift(cached[0], dl))
+                cached = (cached[0], dl, _fast_shift(cached[0], dl))
             new[key] = cached
             parts.append(cached)
         first = parts[0][0]
@@ -419,10 +452,121 @@ class IncrementalParser:
 
 
 def _shifted(entry: _Entry, dl: int) -> _Entry:
-    return _Entry(entry.line + dl, _shift(entry.robots, dl), _shift(entry.composites, dl),
-                  tuple(_shift_diag(d, dl) for d in entry.diagnostics))
+    return _Entry(entry.line + dl, _fast_shift(entry.robots, dl), _fast_shift(entry.composites, dl),
+                  tuple([_fast_shift(d, dl) for d in entry.diagnostics]))
 
 
 def _shift_diag(d: Diagnostic, dl: int) -> Diagnostic:
     related = tuple(Related(r.file, _shift(r.range, dl), r.message) for r in d.related)
     return dataclasses.replace(d, range=_shift(d.range, dl), related=related)
+
+
+# `_fast_shift`: what `_shift` (and `_shift_diag`) make, at a fraction of the cost. Every block after a
+# line break typed in a 5 MB document moves (60k robots: `_shift`'s dataclasses.fields/replace took
+# ~3.5 s). Each model class's fields are read and written through their slots (as the parser makes
+# objects: no frozen __init__), values dispatched on their exact type; an ActionRef whose ranges were
+# never read stays lazy (its ranges are made, shifted, when first read).
+_tnew = tuple.__new__
+_onew = object.__new__
+
+
+def _shift_range(r: Range, dl: int) -> Range:
+    s, e = r
+    return _tnew(Range, (_tnew(Position, (s[0] + dl, s[1])), _tnew(Position, (e[0] + dl, e[1]))))
+
+
+def _shift_value(v, dl: int):
+    t = type(v)
+    if t is Range:
+        return _shift_range(v, dl)
+    if t is tuple:
+        if not v or type(v[0]) in _PLAIN:
+            return v
+        return tuple([_shift_value(x, dl) for x in v])
+    if t in _PLAIN:
+        return v
+    if t is Position:
+        return _tnew(Position, (v[0] + dl, v[1]))
+    shifter = _SHIFTERS.get(t)
+    return shifter(v, dl) if shifter is not None else _shift(v, dl)
+
+
+_PLAIN = frozenset({str, int, type(None), bool, float, Severity})
+
+
+def _fast_shift(obj, dl: int):
+    """`_shift(obj, dl)` (a Diagnostic: `_shift_diag`), made faster (an equal result)."""
+    return _shift_value(obj, dl)
+
+
+def _make_shifter(cls):
+    """The shifter of one model class, written out field by field from its annotations (a field of
+    a kind not listed here is shifted by `_shift_value`)."""
+    names = {"Range": "range", "Range | None": "range", "tuple[Range, ...]": "ranges",
+             "CodeBlock | None": "CodeBlock", "tuple[int, ...]": "plain", "tuple[str, ...]": "plain",
+             "str": "plain", "str | None": "plain", "int | None": "plain", "Severity": "plain",
+             "dict[str, Any] | None": "plain"}
+    env = {"cls": cls, "new": _onew, "tnew": _tnew, "Range": Range, "Position": Position, "value": _shift_value,
+           "LAZY_GET": _LAZY_SLOT.__get__, "LAZY_SET": _LAZY_SLOT.__set__, "lazy_shift": _shifted_lazy}
+    lazy_names = set(getattr(cls, "_LAZY", ()))
+    body = []
+    for k, f in enumerate(dataclasses.fields(cls)):
+        env[f"g{k}"], env[f"s{k}"] = cls.__dict__[f.name].__get__, cls.__dict__[f.name].__set__
+        kind = names.get(f.type)
+        if kind is None and f.type.startswith("tuple[") and f.type.endswith(", ...]"):
+            kind = ("tuple", f.type[6:-6])
+        if cls is CodeBlock and f.name == "first_line":
+            code = f"s{k}(out, g{k}(o) + dl)"
+        elif kind == "plain":
+            code = f"s{k}(out, g{k}(o))"
+        elif kind == "range":
+            code = (f"v = g{k}(o)\n    if v is not None:\n        a, b = v\n        v = tnew(Range, (tnew(Position, "
+                    f"(a[0] + dl, a[1])), tnew(Position, (b[0] + dl, b[1]))))\n    s{k}(out, v)")
+        elif kind == "ranges":
+            code = (f"v = g{k}(o)\n    s{k}(out, tuple([tnew(Range, (tnew(Position, (a[0] + dl, a[1])), "
+                    f"tnew(Position, (b[0] + dl, b[1])))) for a, b in v]) if v else v)")
+        elif kind == "CodeBlock":
+            code = f"v = g{k}(o)\n    s{k}(out, v if v is None else SH_CodeBlock(v, dl))"
+        elif isinstance(kind, tuple) and kind[1] in _SHIFTER_CLASSES:
+            code = f"v = g{k}(o)\n    s{k}(out, tuple([SH_{kind[1]}(x, dl) for x in v]) if v else v)"
+        else:
+            code = f"s{k}(out, value(g{k}(o), dl))"
+        if f.name in lazy_names:
+            code = "if lazy is None:\n        " + code.replace("\n    ", "\n        ")
+        body.append(code)
+    lazy_head = lazy_tail = ""
+    if lazy_names:
+        lazy_head = "    try:\n        lazy = LAZY_GET(o, cls)\n    except AttributeError:\n        lazy = None\n"
+        lazy_tail = ("    if lazy is not None:  # its ranges made when first read: the original's, shifted\n"
+                     "        inner, total = (lazy[1][0], lazy[1][1] + dl) if lazy[0] is lazy_shift else (lazy, dl)\n"
+                     "        LAZY_SET(out, (lazy_shift, (inner, total)))\n")
+    source = (f"def shift(o, dl):\n    out = new(cls)\n{lazy_head}" + "".join(f"    {c}\n" for c in body)
+              + lazy_tail + "    return out\n")
+    return source, env
+
+
+def _shifted_lazy(lazy: tuple, dl: int) -> tuple:
+    make, args = lazy
+    return tuple([_shift_value(v, dl) for v in make(*args)])
+
+
+_SHIFTER_CLASSES = {cls.__name__: cls for cls in (Robot, SimpleAction, CodeBlock, Parameter, PublishedTopic, RosNode,
+                                                  CompositeTask, Task, ActionRef, Diagnostic, Related)}
+
+
+def _shifters() -> dict:
+    made = {}
+    refs = {f"SH_{name}": None for name in _SHIFTER_CLASSES}
+    envs = []
+    for name, cls in _SHIFTER_CLASSES.items():
+        source, env = _make_shifter(cls)
+        env.update(refs)
+        exec(compile(source, f"<shift {name}>", "exec"), env)
+        made[cls] = env["shift"]
+        envs.append(env)
+    for env in envs:  # each shifter calls the others by name
+        env.update({f"SH_{cls.__name__}": fn for cls, fn in made.items()})
+    return made
+
+
+_SHIFTERS = _shifters()

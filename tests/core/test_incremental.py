@@ -114,3 +114,113 @@ def test_block_starts_after_an_edit_equal_a_whole_scan() -> None:
             used += 1
             assert got == _top_level_starts(text), (old, text)
     assert used > 1000  # the edited scan was the one compared, mostly
+
+
+def _shift_sources() -> list[str]:
+    import sys
+
+    sys.path.insert(0, str(HERE.parent))
+    from fuzz import hostile
+
+    root = HERE.parents[1]
+    files = sorted(root.glob("examples/**/*.tdl")) + sorted((HERE / "data").glob("**/*.tdl"))
+    texts = [text for _, text in sources()] + [f.read_text(encoding="utf-8") for f in files]
+    texts += [hostile.valid_file(3, 4), hostile.error_in_every_robot(5), hostile.robots_and_tasks(6),
+              hostile.robots_with_setup(4), SAMPLE.replace("goTo(lat,lng):\n", "goTo(lat,lng\n")]
+    return texts
+
+
+def test_fast_shift_equals_shift() -> None:
+    """incremental._fast_shift (blocks moved by a line break: every block after it) makes what the
+    generic _shift and _shift_diag make, on every kind of model object, including action references
+    whose ranges were never read: they stay unread in the original, and the copy's are the originals'
+    shifted (also when shifted twice)."""
+    from tdl_core import model
+    from tdl_core.incremental import _fast_shift, _shift, _shift_diag
+
+    def unread(ref) -> bool:
+        try:
+            return model._LAZY_SLOT.__get__(ref, type(ref)) is not None
+        except AttributeError:
+            return False
+
+    compared = lazy = 0
+    for text in _shift_sources():
+        for dl in (1, -1, 7):
+            fresh = parse_document("f.tdl", text)
+            refs = [a for c in fresh.composite_tasks for _, a in c.refs()]
+            was_unread = [unread(a) for a in refs]
+            fast = [_fast_shift(x, dl) for x in fresh.robots + fresh.composite_tasks]
+            twice = [_fast_shift(_fast_shift(x, dl), 3) for x in fresh.composite_tasks]
+            diags = [_fast_shift(d, dl) for d in fresh.diagnostics]
+            assert [unread(a) for a in refs] == was_unread  # nothing read in the original
+            lazy += sum(was_unread)
+            other = parse_document("f.tdl", text)
+            assert fast == [_shift(x, dl) for x in other.robots + other.composite_tasks]
+            assert twice == [_shift(x, dl + 3) for x in other.composite_tasks]
+            assert diags == [_shift_diag(d, dl) for d in other.diagnostics]
+            assert [type(x) for x in fast] == [type(x) for x in other.robots + other.composite_tasks]
+            compared += len(fast) + len(diags)
+    assert compared > 100 and lazy > 10
+
+
+def test_a_line_break_above_many_blocks_shifts_them_cheaply() -> None:
+    """A line typed above every block moves them all: the shifted copies are made slot by slot, not
+    through dataclasses.replace (a third of the calls or fewer)."""
+    import sys
+
+    from tdl_core import incremental
+
+    sys.path.insert(0, str(HERE.parent))
+    from fuzz import hostile
+
+    text = hostile.error_in_every_robot(200) + hostile.robots_and_tasks(20)
+    calls = {}
+    for how in ("fast", "generic"):
+        p = IncrementalParser()
+        p.parse("f.tdl", text)
+        count = 0
+
+        def profile(frame, event, arg):
+            nonlocal count
+            if event in ("call", "c_call"):
+                count += 1
+
+        saved = incremental._fast_shift, incremental._shift_value
+        if how == "generic":
+            incremental._fast_shift = lambda obj, dl: (incremental._shift_diag(obj, dl) if isinstance(obj, incremental.Diagnostic)
+                                                       else incremental._shift(obj, dl))
+        try:
+            edited = text.replace("\n", "\n\n", 2)  # a line after the first robot's header and a blank line
+            sys.setprofile(profile)
+            doc = p.parse("f.tdl", edited)
+        finally:
+            sys.setprofile(None)
+            incremental._fast_shift, incremental._shift_value = saved
+        same(doc, parse_document("f.tdl", edited))
+        calls[how] = count
+    assert calls["fast"] * 3 < calls["generic"]
+
+
+def test_a_keystroke_shifts_the_block_starts_in_lists_of_ints() -> None:
+    """Typing a character in one block moves the offsets of every block after it: they are kept as a
+    list of ints (what the garbage collector traverses cheaply, and never again once collected), not
+    as a (line, offset) tuple per block (~60k tuples for the collection after every keystroke in a
+    5 MB document: ~5 ms); the block lines stay the same list when no line was added or removed."""
+    import sys
+
+    sys.path.insert(0, str(HERE.parent))
+    from fuzz import hostile
+
+    text = hostile.error_in_every_robot(300)
+    p = IncrementalParser()
+    p.parse("f.tdl", text)
+    before = p._last["f.tdl"].starts
+    at = text.index("ok150")
+    edited = text[:at] + "z" + text[at:]
+    doc = p.parse("f.tdl", edited)
+    same(doc, parse_document("f.tdl", edited))
+    after = p._last["f.tdl"].starts
+    assert type(after.offsets) is list and {type(x) for x in after.offsets} == {int}
+    assert type(after.lines) is list and after.lines == before.lines
+    assert after.offsets[:150] == before.offsets[:150] and after.offsets[151:] == [x + 1 for x in before.offsets[151:]]
