@@ -685,6 +685,21 @@ class Workspace:
                     cache[id(ct)] = (ct, refs[1], refs[2], index, refs[4])
                 else:
                     parts[k] = self.composite_diagnostics(ct) or ()
+        elif (last is not None and previous is not None and last[0] is previous and changed is not None
+              and not changed and index.action_names is previous.action_names):
+            # The task side changed (a keystroke in a task file: one composite task parsed again), the
+            # robot side did not: the composite tasks both versions start and end with (the same
+            # objects) keep their part of the last list, validated against this version as
+            # composite_diagnostics would; only those between are asked.
+            old, new = previous.composites, index.composites
+            i, j = shared_ends(old, new)
+            cache = self._reference_cache
+            for ct in new[:i] + new[len(new) - j:]:
+                refs = cache.get(id(ct))
+                if refs is not None and refs[0] is ct and refs[3] is previous:
+                    cache[id(ct)] = (ct, refs[1], refs[2], index, refs[4])
+            parts = last[2][:i] + [self.composite_diagnostics(ct) or () for ct in new[i:len(new) - j]] \
+                + last[2][len(old) - j:]
         else:
             parts = [self.composite_diagnostics(ct) or () for ct in index.composites]
         result = [d for part in parts for d in part]

@@ -156,3 +156,28 @@ def test_a_rename_after_keystrokes_in_code_makes_only_the_changed_names_signatur
     assert made and len(made) <= len(changed)  # (each changed name a referenced one at most once)
     monkeypatch.undo()
     assert now == _fresh({**texts, "robot_03.tdl": renamed})
+
+
+def test_a_keystroke_in_the_task_file_checks_only_the_composite_tasks_it_changed(tmp_path: Path,
+                                                                                  monkeypatch) -> None:
+    """Typing in a reference of the task file (the robot side unchanged) asks composite_diagnostics only
+    for the composite task parsed again; the others keep their part of the list, and the result is a
+    fresh workspace's."""
+    files = make_workspace(tmp_path, robots=8, actions=10, composites=60, seed=1)
+    texts = {Path(p).name: Path(p).read_text(encoding="utf-8") for p in files}
+    ws = Workspace()
+    for f, t in texts.items():
+        ws.set_document(f, t)
+    ws.diagnostics()
+    text = texts["tasks.tdl"]
+    refs = list(re.finditer(r"^\s+([A-Za-z_]\w*)\(", text, re.M))
+    asked = []
+    check = Workspace.composite_diagnostics
+    monkeypatch.setattr(Workspace, "composite_diagnostics", lambda self, ct: asked.append(ct) or check(self, ct))
+    for m in refs[10:40:6]:
+        for new in (text[:m.end(1)] + "x" + text[m.end(1):], text):  # a reference to an unknown name, and back
+            asked.clear()
+            ws.set_document("tasks.tdl", new)
+            now = _key(ws.diagnostics())
+            assert len(asked) == 1 and asked[0].range.start.line <= text.count("\n", 0, m.start(1)) + 1
+            assert now == _fresh({**texts, "tasks.tdl": new})
