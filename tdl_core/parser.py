@@ -1160,7 +1160,8 @@ class _Builder:
         tail = self.lines[last]
         end = tail.end
         raw = self.text[start:end]  # the source, less any stray line blanked by the recovery
-        dedented, stripped = dedent(raw)
+        hit = _DEDENTED.get(raw)
+        dedented, stripped = _dedented(raw) if hit is None else hit
         # (the range of offsets start..end: line starts are distinct, so no search is needed)
         new = tuple.__new__
         rng = new(Range, (new(Position, (first, 0)), new(Position, (last, end - tail.start))))
@@ -1306,8 +1307,11 @@ _BROKEN_HEADERS: dict[tuple, tuple | None] = {}  # (header line, has a body, gra
 
 def _scanned_code(raw: list[str], first: int, last: int) -> CodeBlock:
     """The CodeBlock of lines first..last of `raw` (what `_Builder._code_lines` makes of them)."""
-    text = "\n".join(raw[first:last + 1])
-    dedented, stripped = dedent(text)
+    text = raw[first] if first == last else "\n".join(raw[first:last + 1])
+    hit = _DEDENTED.get(text)
+    if hit is None:
+        hit = _dedented(text)
+    dedented, stripped = hit
     new = tuple.__new__
     return CodeBlock("python", text, dedented, new(Range, (new(Position, (first, 0)), new(Position, (last, len(raw[last]))))),
                      first, stripped)
@@ -1793,6 +1797,20 @@ def dedent(raw: str) -> tuple[str, tuple[int, ...]]:
         if "" not in lines and "\n".join(map(str.rstrip, lines)) == raw and len(lines) - 1 == raw.count("\n" + raw[:n]):
             return (raw[n:].replace("\n" + raw[:n], "\n") if n else raw), (n,) * len(lines)
     return _dedent_lines(raw)
+
+
+# `dedent` of the code blocks read so far, by their text: a large document repeats its code blocks (a
+# generated file, or `pass` in every stub), and dedent is a function of the text alone.
+_DEDENTED: dict[str, tuple[str, tuple[int, ...]]] = {}
+_DEDENTED_KEPT = 4096
+
+
+def _dedented(text: str) -> tuple[str, tuple[int, ...]]:
+    """`dedent(text)`, remembered in _DEDENTED (a short text, while it holds fewer than _DEDENTED_KEPT)."""
+    hit = dedent(text)
+    if len(_DEDENTED) < _DEDENTED_KEPT and len(text) < 2048:
+        _DEDENTED[text] = hit
+    return hit
 
 
 def _dedent_lines(raw: str) -> tuple[str, tuple[int, ...]]:

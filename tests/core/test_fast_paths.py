@@ -166,3 +166,20 @@ def test_a_users_cut_mark_is_no_code_block():
     cut, whole = _skeleton_both(text)
     assert cut.robots == whole.robots and cut.diagnostics == whole.diagnostics
     assert [d.code for d in cut.diagnostics] == ["TDL001"]
+
+
+def test_a_repeated_code_block_is_dedented_once(monkeypatch):
+    """The code blocks of a document are dedented once per text (parser._DEDENTED: a large file repeats
+    its bodies), read by the line scanner or by the general path alike, with what dedent gives."""
+    calls = []
+    dedent = tdl_parser.dedent
+    monkeypatch.setattr(tdl_parser, "dedent", lambda text: calls.append(text) or dedent(text))
+    body = "        x = 1\n        return x\n"
+    for text in ("".join(f"robot r{i}:\n    simpleAction a{i}():\n{body}" for i in range(50)),
+                 "".join(f"robot r{i}:\n\tsimpleAction a{i}():\n\t\tpass\n" for i in range(50))):  # (tabs: the general path)
+        tdl_parser._DEDENTED.clear()
+        calls.clear()
+        doc = parse_document("f.tdl", text)
+        codes = [a.code for r in doc.robots for a in r.simple_actions]
+        assert len(codes) == 50 and len(set(calls)) == len(calls) <= 2, calls
+        assert all((c.dedented, c.stripped) == dedent(c.text) for c in codes)
