@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import threading
 
 # Topics (all std_msgs/String). "latched" = reliable + transient-local: a late joiner gets the
 # latest message of every publisher at once.
@@ -335,19 +336,44 @@ def validate(message, topic: str | None = None) -> dict:
     return message
 
 
+# Texts this process has already validated, by topic. Several robots in one process (a container)
+# each receive every message; the strict parse (a Python hook that rejects duplicate keys) and the
+# schema check are the costly part, and for a text that passed them once, C's plain json.loads gives
+# an equal message, a fresh one for each robot (messages are never shared between agents).
+# Bounded in entries and bytes; oldest out first.
+_VALID_MAX_ENTRIES = 256
+_VALID_MAX_BYTES = 8 << 20
+_VALID_MAX_TEXT = 256 << 10
+_valid: dict[tuple[str | None, str], int] = {}
+_valid_bytes = 0
+_valid_lock = threading.Lock()  # decode runs on executors and on a web server's threads alike
+
+
 def decode(text, topic: str | None = None) -> dict:
     """Parse and validate one received message; raises ProtocolError."""
+    global _valid_bytes
     if not isinstance(text, str):
         raise ProtocolError("message: not text")
     if len(text) > MAX_TEXT:
         raise ProtocolError(f"message: {len(text)} bytes, more than {MAX_TEXT}")
+    key = (topic, text)
+    if key in _valid:
+        return json.loads(text)
     try:
         message = json.loads(text, object_pairs_hook=_no_duplicate_keys, parse_constant=_reject_constant)
     except ProtocolError:
         raise
     except (ValueError, RecursionError) as e:
         raise ProtocolError(f"message: not JSON ({str(e)[:120]})") from None
-    return validate(message, topic)
+    message = validate(message, topic)
+    if len(text) <= _VALID_MAX_TEXT:
+        with _valid_lock:
+            if key not in _valid:
+                _valid[key] = len(text)
+                _valid_bytes += len(text)
+            while len(_valid) > _VALID_MAX_ENTRIES or _valid_bytes > _VALID_MAX_BYTES:
+                _valid_bytes -= _valid.pop(next(iter(_valid)))
+    return message
 
 
 def encode(schema: str, **fields) -> str:

@@ -7,7 +7,8 @@ descriptions declare (the same package, executable, parameter files, remappings 
 in their own processes): PLAN_JSON is a list of `{"robot", "node", "pkg", "exec", "module",
 "ros_args"}`. For each, the container imports the executable's module (the entry point of the
 installed package: each package carries its own copy of the TDL runtime, so robots share no
-module state), creates the node with its own command-line arguments (`Node(cli_args=...)`, not
+module state; only the stateless wire protocol is shared between packages whose copies of it are
+the same source, see SHARED_PURE_MODULES), creates the node with its own command-line arguments (`Node(cli_args=...)`, not
 the process's: name, namespace, parameter files, remappings and `use_sim_time` stay per node), and
 hands it to the module's `component(node)`. One single-threaded executor spins every node; each
 robot's actions run in its own worker threads, as in a process of its own.
@@ -56,6 +57,46 @@ def load(entry: dict, make_node):
         raise
 
 
+# Modules of the vendored runtime that hold no robot's state: robots whose packages carry the same
+# source of one share a single module (protocol's memory of validated texts then serves them all:
+# in a team of 20, each message is checked once, not 20 times).
+SHARED_PURE_MODULES = ("tdl_runtime.protocol",)
+
+
+def share_pure_modules(package: str, shared: dict[tuple[str, bytes], object]) -> int:
+    """Before `package` is imported: for each of SHARED_PURE_MODULES whose source in `package` is
+    byte for byte one already loaded for another package (`shared`: (name, source) -> module), make
+    `package`'s import of it that module; otherwise import its own and remember it. The number of
+    modules shared. A package without the module, or unreadable, keeps its own."""
+    import importlib.util
+    from pathlib import Path
+
+    count = 0
+    try:
+        spec = importlib.util.find_spec(package)
+    except (ImportError, ValueError):
+        return 0
+    if spec is None or not spec.submodule_search_locations:
+        return 0
+    root = Path(list(spec.submodule_search_locations)[0])
+    for name in SHARED_PURE_MODULES:
+        path = root.joinpath(*name.split(".")).with_suffix(".py")
+        try:
+            source = path.read_bytes()
+        except OSError:
+            continue
+        full = f"{package}.{name}"
+        module = shared.get((name, source))
+        if module is None:
+            shared[(name, source)] = importlib.import_module(full)
+            continue
+        parent, _, leaf = full.rpartition(".")
+        setattr(importlib.import_module(parent), leaf, module)
+        sys.modules[full] = module
+        count += 1
+    return count
+
+
 class Container:
     def __init__(self, plan: list[dict]) -> None:
         import rclpy
@@ -70,6 +111,7 @@ class Container:
         self.stopping = threading.Event()
         self._callback_errors: dict[str, int] = {}
         self.clock_node = None
+        self._shared_modules: dict[tuple[str, bytes], object] = {}
 
     def make_node(self, name: str, namespace: str, cli_args: list[str]):
         # the process's own arguments (none) are not the node's: use_global_arguments=False
@@ -105,6 +147,7 @@ class Container:
         for entry in self.plan:
             label = f"{entry['robot']}/{entry['node']}"
             try:
+                share_pure_modules(entry["module"].partition(".")[0], self._shared_modules)
                 loaded = load(entry, self.make_node)
             except BaseException as e:  # one robot's node that cannot load does not stop the others
                 self.failures += 1

@@ -305,6 +305,24 @@ def test_a_message_on_the_wrong_topic_is_rejected():
         P.decode(text, P.REPORTS)
 
 
+def test_a_text_decoded_again_is_an_equal_message_of_its_own_and_the_memory_of_texts_is_bounded():
+    """Robots in one process each decode every message: a text validated once is parsed plainly the
+    next times (protocol._valid), and each robot still gets a message of its own to keep."""
+    text = P.encode("tdl.award", term=1, auction=1, robot="a", key="m/c/t", epoch=1, steps=[{"name": "go", "args": [1]}])
+    for robot in range(3):  # the first robot's decode validates; the others' parse plainly
+        mine = P.decode("".join(list(text)), P.AUCTION)  # an equal text in a str of its own, as each delivery is
+        assert mine["steps"] == [{"name": "go", "args": [1]}] and mine == P.decode(text)
+        mine["steps"][0]["args"].append(f"changed by robot {robot}")
+    bad = '{"schema": "tdl.bid", "version": 1, "term": 1, "auction": 1, "robot": "a", "costs": {}, "robot": "b"}'
+    for _ in range(2):  # a rejected text is never remembered as valid
+        with pytest.raises(P.ProtocolError, match="duplicate key"):
+            P.decode(bad, P.REPORTS)
+    for i in range(3 * P._VALID_MAX_ENTRIES):
+        P.decode(P.encode("tdl.award", term=1, auction=i + 1, robot="a", key="m/c/t", epoch=1, steps=[]), P.AUCTION)
+    assert len(P._valid) <= P._VALID_MAX_ENTRIES
+    assert P._valid_bytes == sum(P._valid.values()) <= P._VALID_MAX_BYTES
+
+
 def test_a_submit_missing_a_parameter_value_is_rejected():
     with pytest.raises(P.ProtocolError, match="no value for parameter"):
         P.decode(submit_text("m", {"Relay": RELAY}, [{"id": "c", "name": "Relay", "lat": 60.0}]), P.MISSIONS)

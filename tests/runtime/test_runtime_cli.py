@@ -228,3 +228,31 @@ def test_a_teardown_that_hangs_ends_the_process_anyway():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                        env=dict(os.environ, PYTHONPATH=str(REPO)))
     assert r.returncode == 3 and "shutdown did not finish in 0.3 s; exiting" in r.stderr, r.stderr
+
+
+def test_a_container_shares_a_pure_runtime_module_only_between_packages_with_the_same_source(tmp_path, monkeypatch):
+    import importlib
+    import sys
+
+    from tdl_cli.container import share_pure_modules
+
+    sources = {"pkg_a_tdl": "MARK = 'one'\n", "pkg_b_tdl": "MARK = 'one'\n", "pkg_c_tdl": "MARK = 'other'\n"}
+    for pkg, source in sources.items():
+        (tmp_path / pkg / "tdl_runtime").mkdir(parents=True)
+        (tmp_path / pkg / "__init__.py").write_text("")
+        (tmp_path / pkg / "tdl_runtime" / "__init__.py").write_text("")
+        (tmp_path / pkg / "tdl_runtime" / "protocol.py").write_text(source)
+        (tmp_path / pkg / "tdl_runtime" / "agent.py").write_text("from . import protocol as P\n")
+    (tmp_path / "pkg_d_tdl").mkdir()  # no runtime of its own: nothing to share
+    (tmp_path / "pkg_d_tdl" / "__init__.py").write_text("")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    shared: dict = {}
+    try:
+        counts = [share_pure_modules(pkg, shared) for pkg in (*sources, "pkg_d_tdl", "no_such_pkg")]
+        agents = [importlib.import_module(f"{pkg}.tdl_runtime.agent") for pkg in sources]
+        assert counts == [0, 1, 0, 0, 0]
+        assert agents[0].P is agents[1].P and agents[0].P.MARK == "one"
+        assert agents[2].P is not agents[0].P and agents[2].P.MARK == "other"
+    finally:
+        for name in [m for m in sys.modules if m.split(".")[0] in sources or m.startswith("pkg_d_tdl")]:
+            del sys.modules[name]
