@@ -113,6 +113,12 @@ def virtual_module(robot: Robot, block: CodeBlock) -> Virtual:
     if kind == "action":
         params = [p.name for p in action.parameters if _stub_name(p.name)]
         name = action.name if _stub_name(action.name) else action.name + "_"
+        if _LINT_ONE_NAME and name not in block.text and _LINT_NAME not in block.text and _LINT_NAME not in params:
+            # The body never names its own function: what pyflakes says of its lines does not depend on
+            # that name (a message about the `def` line itself is not the block's), so the function is
+            # linted under one name, and the same body with the same parameters is linted once
+            # whatever the action is called (lint_source's cache: 60k stubs that `pass` are one lint).
+            name = _LINT_NAME
         lines.append(f"def {name}({', '.join(dict.fromkeys(params))}):")
         unit = _indent_unit(block)
         shift = len(unit)
@@ -406,6 +412,10 @@ def lint_source(source: str, kind: str) -> tuple[tuple[int, int, int, str, str, 
     return tuple(out)
 
 
+_LINT_NAME = "_tdl_action_"  # the name an action's function is linted under when its body does not name it
+_LINT_ONE_NAME = True  # (off in a test that compares both ways)
+
+
 def lint_module(robot: Robot, block: CodeBlock, action=_UNKNOWN) -> Virtual:
     """The module a block is linted in: the contract and the block alone (an action as a function
     with its parameters). What setup: and the other actions define is not in it: their names are
@@ -419,6 +429,12 @@ def lint_module(robot: Robot, block: CodeBlock, action=_UNKNOWN) -> Virtual:
     if action is not None:
         params = [p.name for p in action.parameters if _stub_name(p.name)]
         name = action.name if _stub_name(action.name) else action.name + "_"
+        if _LINT_ONE_NAME and name not in block.text and _LINT_NAME not in block.text and _LINT_NAME not in params:
+            # The body never names its own function: what pyflakes says of its lines does not depend on
+            # that name (a message about the `def` line itself is not the block's), so the function is
+            # linted under one name, and the same body with the same parameters is linted once
+            # whatever the action is called (lint_source's cache: 60k stubs that `pass` are one lint).
+            name = _LINT_NAME
         lines.append(f"def {name}({', '.join(dict.fromkeys(params))}):")
         unit = _indent_unit(block)
         shift = len(unit)

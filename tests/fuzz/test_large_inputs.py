@@ -281,3 +281,48 @@ def test_a_keystroke_rechecks_only_the_robot_typed_in(monkeypatch):
     fresh.set_document("a.tdl", edited)
     assert ws.all_diagnostics() == fresh.all_diagnostics()
     assert len([d for d in fresh.all_diagnostics() if d.code == "TDL101"]) == 60  # parameter, action twice
+
+
+_BODIES = ["pass", "return x", "return y + x", "import os\nreturn z", "go()\nreturn go", "def go():\n    pass",
+           "x = 1", "for i in range(3):\n    q = i", "return _tdl_action_", "tdl.nosuch()", "logger.inf('a')",
+           "global go\ngo = 1", "try:\n    pass\nexcept E as e:\n    pass", "lambda: go", "del x\nreturn x",
+           "return node", "print(tdl, node, logger)", "import go", "class go:\n    pass", "go = go"]
+
+
+def test_an_action_linted_under_one_name_warns_as_under_its_own(monkeypatch):
+    """An action whose body does not name it is linted as a function of one name (python_code._LINT_NAME),
+    so that one body is one lint whatever its action is called: the same warnings, at the same places,
+    as when each is linted under its own name (bodies that name it, or the other actions, or the contract,
+    or shadow them)."""
+    from tdl_core import parser as core_parser
+
+    rnd = random.Random(11)
+    texts = []
+    for _ in range(60):
+        acts = []
+        for k in range(rnd.randint(1, 4)):
+            name = rnd.choice(["go", "node", "tdl", "logger", "x", "_tdl_action_", f"a{k}", "def_", "run"])
+            params = ", ".join(rnd.sample(["x", "y", "go", "_tdl_action_"], rnd.randint(0, 2)))
+            body = "\n".join("        " + ln for ln in rnd.choice(_BODIES).split("\n"))
+            acts.append(f"    simpleAction {name}({params}):\n{body}\n")
+        setup = "    setup:\n        import math\n        w = 2\n" if rnd.random() < 0.3 else ""
+        texts.append(f"robot r:\n{setup}{''.join(acts)}")
+    linted = 0
+    for text in texts:
+        doc = core_parser.parse_document("file:///l.tdl", text)
+        got = {}
+        for one_name in (True, False):
+            monkeypatch.setattr(python_code, "_LINT_ONE_NAME", one_name)
+            python_code.lint_source.cache_clear()
+            python_code._LINTED.clear()
+            got[one_name] = python_code.lint_document(doc)
+        assert got[True] == got[False], text
+        linted += len(got[True])
+    assert linted > 30  # warnings were compared, not only empty lists
+    monkeypatch.setattr(python_code, "_LINT_ONE_NAME", True)
+    doc = core_parser.parse_document("file:///l.tdl", "".join(
+        f"robot r{i}:\n    simpleAction ok{i}():\n        pass\n" for i in range(50)))
+    python_code.lint_source.cache_clear()
+    python_code._LINTED.clear()
+    python_code.lint_document(doc)
+    assert python_code.lint_source.cache_info().misses == 1  # 50 stubs, one lint
