@@ -120,6 +120,20 @@ class TdlServer(LanguageServer):
         return self._frozen_uncollected or self._settled >= FULL_GC_EDITS
 
     def publish(self) -> None:
+        # The collector stays paused until `settle` has collected and frozen what the publish made
+        # (the parse, checks and messages of the edits since the last one): enabled before that, the
+        # first allocation sets off an automatic collection of all of it (after a 5 MB document's
+        # first parse, millions of objects: ~0.7 s; after a keystroke in it, ~50 ms), and settle then
+        # finds the count it reads reset and collects again (~1.3 s the first time).
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            self._publish()
+        finally:
+            if collecting:
+                gc.enable()
+
+    def _publish(self) -> None:
         self._pending = None
         lint_round, self._lint_round = self._lint_round, False
         try:

@@ -326,3 +326,58 @@ def test_an_action_linted_under_one_name_warns_as_under_its_own(monkeypatch):
     python_code._LINTED.clear()
     python_code.lint_document(doc)
     assert python_code.lint_source.cache_info().misses == 1  # 50 stubs, one lint
+
+
+def test_a_publish_makes_no_collection_but_its_settle(monkeypatch):
+    """tdl-lsp's publish keeps the collector paused until its settle: a large document's first publish
+    freezes its model without any collection (one set off by the first allocation after re-enabling
+    traversed all of it, ~0.7 s for 5 MB, and settle then collected all again, ~1.3 s), and a keystroke's
+    publish makes one collection, settle's own (an automatic one came first: ~50 ms more)."""
+    import asyncio
+
+    from tdl_lsp import server as S
+
+    monkeypatch.setattr(S, "SETTLE_COLLECT_MAX", 20_000)  # (a document of 2000 robots is "large" here)
+    collections = []
+
+    def callback(phase, info):
+        if phase == "start":
+            collections.append(info["generation"])
+
+    loop = asyncio.new_event_loop()
+    asyncio.set_event_loop(loop)
+    gc.callbacks.append(callback)
+    try:
+        ls = S.TdlServer()
+        sent = []
+
+        class Writer:
+            def write(self, data: bytes) -> None:
+                sent.append(data)
+
+        ls.protocol.set_writer(Writer())
+        uri = "file:///tmp/big-publish.tdl"
+        text = hostile.error_in_every_robot(2000)
+        ls.state.open.add(uri)
+        ls.state.set_text(uri, text, lazy=True)
+        ls._dirty_versions[uri] = 1
+        gc.collect()
+        gc.freeze()
+        collections.clear()
+        ls.publish()
+        assert len(sent) == 1 and gc.isenabled()
+        assert collections == [], collections  # frozen as it is
+        for v in (2, 3):
+            at = text.index(f"ok{400 * v}")
+            text = text[:at] + "z" + text[at:]
+            ls.state.set_text(uri, text, lazy=True)
+            ls._dirty_versions[uri] = v
+            collections.clear()
+            ls.publish()
+            assert collections == [2], collections  # settle's
+        assert len(sent) == 3
+    finally:
+        gc.callbacks.remove(callback)
+        gc.unfreeze()
+        asyncio.set_event_loop(None)
+        loop.close()
