@@ -109,15 +109,31 @@ def full_run(project: Path, mission: Path, build: Path, speed: float, hosting: l
     took = re.findall(r"completed in ([\d.]+) s of sim time \(([\d.]+) s wall: real-time factor ([\d.]+)\)", out)
     nan = float("nan")
     cpu = bridge = nan
+    per_process = []
     if "start" in marks and "end" in marks and marks["end"][0] > marks["start"][0]:
         (t0, c0), (t1, c1) = marks["start"], marks["end"]
         spent = {pid: c1[pid][1] - c0.get(pid, (None, 0.0))[1] for pid in c1}
         cpu = 1000 * sum(spent.values()) / (t1 - t0)
         bridge = 1000 * sum(v for pid, v in spent.items() if "sim.bridge" in c1[pid][0]) / (t1 - t0)
+        per_process = sorted(((1000 * v / (t1 - t0), process_label(c1[pid][0])) for pid, v in spent.items()),
+                             reverse=True)
     return {"code": proc.returncode, "wall": wall, "rtf": float(rtf[-1]) if rtf else nan,
             "mission_sim_s": float(took[-1][0]) if took else nan, "mission_rtf": float(took[-1][2]) if took else nan,
-            "cpu_ms_per_sim_s": cpu, "bridge_ms_per_sim_s": bridge, "tail": out[-1500:], "final": final_poses(record),
+            "cpu_ms_per_sim_s": cpu, "bridge_ms_per_sim_s": bridge, "per_process": per_process, "tail": out[-1500:], "final": final_poses(record),
             "stats": trajectory_stats(record)}
+
+
+def process_label(cmd: str) -> str:
+    """A short name for one process of a run, from its command line."""
+    words = cmd.split()
+    for w in words:
+        if w.startswith("__node:="):
+            ns = next((x.split(":=", 1)[1] for x in words if x.startswith("__ns:=")), "")
+            return f"{ns.strip('/')}/{w.split(':=', 1)[1]}"
+    for key in ("sim.bridge", "tdl_cli.container", "tdl_cli.main sim", "tdl_cli.main launch"):
+        if key in cmd:
+            return key
+    return " ".join(words[:3])[:40]
 
 
 def tree_cpu(root: int) -> dict[int, tuple[str, float]]:
@@ -193,6 +209,8 @@ def main() -> int:
                     help="how the robots' nodes are hosted (default: all three)")
     ap.add_argument("--clock-hz", type=float, nargs="+", default=[None],
                     help="/clock rates to compare, interleaved (default: the bridge's own)")
+    ap.add_argument("--per-process", action="store_true",
+                    help="print each run's CPU per sim second of every process in the mission window")
     ap.add_argument("--no-reference", action="store_true",
                     help="skip the reference runs at --speed 1 (the control loops at real time, hosted as the first "
                          "of --modes), against which final poses, heading reversals and path lengths are compared")
@@ -227,6 +245,9 @@ def main() -> int:
                     mode = f"{mode}@{hz:g}"
                 if r["code"] != 0:
                     print(f"[{n} robots, {mode}] tdl sim exited {r['code']}:\n{r['tail']}", file=sys.stderr)
+                if args.per_process:
+                    print(f"[{n} robots, {mode}] CPU ms per sim second in the mission window: "
+                          + ", ".join(f"{label} {ms:.0f}" for ms, label in r["per_process"] if ms >= 0.5))
                 target = 8.0 if n <= 4 else 3.0
                 rows.append((n, mode, "mission RTF (submit to completion)", r["mission_rtf"], f">= {target:g}"))
                 rows.append((n, mode, "whole run RTF (bridge, with start-up)", r["rtf"], ""))

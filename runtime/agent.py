@@ -109,6 +109,9 @@ class Agent:
     # whether the allocation library (numpy, scipy) is loaded: an auction closes only then, so that
     # the first auction never blocks the robot (its heartbeats, its clock) on the import
     library_ready: Callable[[], bool] = lambda: True
+    # a member's own preload of that library (see may_lead): None (not started), "loading", "ready";
+    # its heartbeat says so, so that a simulation starts its mission only once no import is running
+    library_preload: Callable[[], str | None] = lambda: None
 
     def __post_init__(self) -> None:
         self.term = 0  # the highest term seen
@@ -475,8 +478,10 @@ class Agent:
             state="busy" if self.state == "idle" and (job is not None or self.action_running) else self.state,
             role="leader" if self.leader is not None else "member",
             term=self.leader.term if self.leader is not None else self.term,
-            # the leader's allocation library: "loading" until the first auction can close
-            allocator=None if self.leader is None else ("ready" if self.library_ready() else "loading"),
+            # the leader's allocation library: "loading" until the first auction can close; a
+            # member's: its preload ahead of a failover, or None
+            allocator=(self.library_preload() if self.leader is None
+                       else "ready" if self.library_ready() else "loading"),
             error=self.error,
             actions=[{"name": n, "parameters": list(p)} for n, p in self.actions.items()],
             position=None if self.position is None else {"lat": self.position[0], "lng": self.position[1]},

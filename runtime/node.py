@@ -105,7 +105,7 @@ class TaskAllocationNode:
         self.agent = Agent(module.ROBOT_NAME, {n: tuple(ps) for n, (_, ps) in module.ACTIONS.items()},
                            timings=t, method=method, package=module.PACKAGE,
                            node_name=node.get_fully_qualified_name(), incarnation=uuid.uuid4().hex[:12],
-                           library_ready=self._library.is_set)
+                           library_ready=self._library.is_set, library_preload=self._preload_state)
         self.drop = Dropper(node.get_logger())
         self.pubs = {}
         for topic, (latched, depth, sub_depth) in TOPICS.items():
@@ -127,6 +127,11 @@ class TaskAllocationNode:
 
     def now(self) -> float:
         return self.node.get_clock().now().nanoseconds * 1e-9
+
+    def _preload_state(self) -> str | None:
+        if self._preload_check is not None:  # not started (see _tick)
+            return None
+        return "ready" if self._library.is_set() else "loading"
 
     # ---------------------------------------------------------------- inputs
     def on_messages(self, topic: str, text: str, sub) -> None:

@@ -434,9 +434,12 @@ class SimClient:
 
     def allocator_ready(self) -> bool:
         """A leader is elected and its allocation library is loaded (a mission submitted earlier
-        waits for it in sim time: seconds of it, unpaced, with the import counted as mission time)."""
-        return any(hb.get("role") == "leader" and hb.get("allocator", "ready") == "ready"
-                   for hb in self.robots.values())
+        waits for it in sim time: seconds of it, unpaced, with the import counted as mission time),
+        and no other robot is loading it ahead of a failover (about a second of CPU that would
+        otherwise be taken from the mission's first seconds)."""
+        beats = self.robots.values()
+        return (any(hb.get("role") == "leader" and hb.get("allocator", "ready") == "ready" for hb in beats)
+                and not any(hb.get("allocator") == "loading" for hb in beats))
 
     def placed(self) -> set[str]:
         return {n for n, hb in self.robots.items() if hb["state"] == "idle" and hb.get("position")}

@@ -431,6 +431,32 @@ def test_only_the_leader_and_its_successor_may_lead_and_load_the_allocation_libr
     assert {n for n, a in bus.agents.items() if n not in bus.dead and a.may_lead(bus.now)} == {"r1", "r2"}
 
 
+def test_a_member_preloading_the_library_says_so_and_a_simulation_waits_for_it():
+    """The successor's preload (about a second of CPU) is in its heartbeat, and `tdl sim` submits
+    its mission only once no robot is loading, so the import does not take the mission's CPU."""
+    from types import SimpleNamespace
+
+    from sim.cli import SimClient
+
+    bus = Bus()
+    for i, name in enumerate(("r0", "r1", "r2")):
+        bus.add(name, MOVE, (60.0 + 0.001 * i, 5.0))
+    preload = {"r1": "loading"}
+    bus.agents["r1"].library_preload = lambda: preload["r1"]
+    bus.run(bus.now + 3.0)
+    assert bus.leaders() == ["r0"]
+
+    def beats():
+        return {name: P.decode(text) for (topic, name), text in bus.latched.items() if topic == P.ROBOTS}
+
+    assert {n: b["allocator"] for n, b in beats().items()} == {"r0": "ready", "r1": "loading", "r2": None}
+    assert not SimClient.allocator_ready(SimpleNamespace(robots=beats()))
+    preload["r1"] = "ready"
+    bus.run(bus.now + 2 * bus.timings.heartbeat)
+    assert beats()["r1"]["allocator"] == "ready"
+    assert SimClient.allocator_ready(SimpleNamespace(robots=beats()))
+
+
 def test_an_auction_waits_for_the_allocation_library_without_blocking_the_robot():
     """The leader's allocation library (scipy) may still be loading when the first auction is due:
     the auction stays open, with its bids, and closes once it is loaded; meanwhile the leader keeps
