@@ -165,22 +165,34 @@ function robots(list) {
   if (state.map) state.map.setMissions([...state.missions.values()]);
 }
 
+// The table keeps one row per robot and refills its cells: heartbeats arrive many times a second
+// (more in an unpaced simulation), and rows rebuilt at each one could not be clicked (a click
+// landed on a row already replaced).
 function renderRobots() {
   const body = $("robots").querySelector("tbody");
-  body.replaceChildren();
+  const old = new Map([...body.children].map((tr) => [tr.dataset.robot ? `r:${tr.dataset.robot}` : `d:${tr.dataset.details}`, tr]));
+  const rows = [];
   for (const r of [...state.robots.values()].sort((a, b) => a.name.localeCompare(b.name))) {
     const doing = r.assignment ? `${r.assignment.key} step ${r.assignment.done + 1}` : r.error || "";
-    body.append(el("tr", { dataset: { robot: r.name, state: r.state }, title: `actions: ${r.actions.join(", ")}`,
-      onclick: () => { state.open = state.open === r.name ? null : r.name; renderRobots(); } },
+    const tr = old.get(`r:${r.name}`) || el("tr", { dataset: { robot: r.name },
+      onclick: () => { state.open = state.open === r.name ? null : r.name; renderRobots(); } });
+    tr.dataset.state = r.state;
+    tr.title = `actions: ${r.actions.join(", ")}`;
+    tr.replaceChildren(
       el("td", {}, el("span", { class: "dot", style: `background:${stateColor(r.state)}` }), r.name + (r.role === "leader" ? " ★" : "")),
-      el("td", {}, r.kind || "-"), el("td", {}, r.state), el("td", {}, `${r.age.toFixed(1)} s`), el("td", {}, doing)));
+      el("td", {}, r.kind || "-"), el("td", {}, r.state), el("td", {}, `${r.age.toFixed(1)} s`), el("td", {}, doing));
+    rows.push(tr);
     if (state.open === r.name) {
       const where = r.position ? `${r.position.lat.toFixed(6)}, ${r.position.lng.toFixed(6)}` : "unknown";
-      body.append(el("tr", { class: "details", dataset: { details: r.name } }, el("td", { colspan: "5" },
+      const details = old.get(`d:${r.name}`) || el("tr", { class: "details", dataset: { details: r.name } });
+      details.replaceChildren(el("td", { colspan: "5" },
         `actions: ${r.actions.join(", ") || "none"} · position ${where} · ${r.role || "member"} of term ${r.term ?? "-"}` +
-        (r.error ? ` · error: ${r.error}` : ""))));
+        (r.error ? ` · error: ${r.error}` : "")));
+      rows.push(details);
     }
   }
+  // move rows only when the order changed (a robot joined or left, a panel opened or closed)
+  if (rows.length !== body.children.length || rows.some((tr, i) => body.children[i] !== tr)) body.replaceChildren(...rows);
 }
 
 function missions(list) {
