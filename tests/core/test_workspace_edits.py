@@ -92,13 +92,19 @@ def test_an_edited_workspace_equals_a_fresh_one(tmp_path: Path, seed: int) -> No
     assert changed > 20  # (the edits do change diagnostics: TDL102/103/107/108 come and go)
 
 
-def test_renaming_an_action_looks_up_only_the_tasks_that_use_it(tmp_path: Path, monkeypatch) -> None:
+def _checked_workspace(tmp_path: Path) -> tuple[Workspace, dict[str, str]]:
+    """A synthetic workspace, set and checked once, with its texts by file name."""
     files = make_workspace(tmp_path, robots=8, actions=10, composites=60, seed=1)
     texts = {Path(p).name: Path(p).read_text(encoding="utf-8") for p in files}
     ws = Workspace()
     for f, t in texts.items():
         ws.set_document(f, t)
     ws.diagnostics()
+    return ws, texts
+
+
+def test_renaming_an_action_looks_up_only_the_tasks_that_use_it(tmp_path: Path, monkeypatch) -> None:
+    ws, texts = _checked_workspace(tmp_path)
     text = texts["robot_03.tdl"]
     m = re.search(r"simpleAction (\w+)\(", text)
     name = m.group(1)
@@ -133,12 +139,7 @@ def test_a_rename_after_keystrokes_in_code_makes_only_the_changed_names_signatur
     not change in the versions before them, and makes only the renamed ones (and re-checks the same)."""
     import tdl_core.workspace as workspace
 
-    files = make_workspace(tmp_path, robots=8, actions=10, composites=60, seed=1)
-    texts = {Path(p).name: Path(p).read_text(encoding="utf-8") for p in files}
-    ws = Workspace()
-    for f, t in texts.items():
-        ws.set_document(f, t)
-    ws.diagnostics()
+    ws, texts = _checked_workspace(tmp_path)
     text = texts["robot_03.tdl"]
     m = re.search(r"simpleAction (\w+)\(", text)
     renamed = text[:m.end(1)] + "Z" + text[m.end(1):]
@@ -163,12 +164,7 @@ def test_a_keystroke_in_the_task_file_checks_only_the_composite_tasks_it_changed
     """Typing in a reference of the task file (the robot side unchanged) asks composite_diagnostics only
     for the composite task parsed again; the others keep their part of the list, and the result is a
     fresh workspace's."""
-    files = make_workspace(tmp_path, robots=8, actions=10, composites=60, seed=1)
-    texts = {Path(p).name: Path(p).read_text(encoding="utf-8") for p in files}
-    ws = Workspace()
-    for f, t in texts.items():
-        ws.set_document(f, t)
-    ws.diagnostics()
+    ws, texts = _checked_workspace(tmp_path)
     text = texts["tasks.tdl"]
     refs = list(re.finditer(r"^\s+([A-Za-z_]\w*)\(", text, re.M))
     asked = []
