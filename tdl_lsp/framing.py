@@ -55,7 +55,7 @@ class StreamReader:
     def __init__(self, stream, executor=None) -> None:
         self.stream = stream
         self.executor = executor
-        self._buffer = b""
+        self._buffer = bytearray()  # appended to in place: a 5 MB body read in 64 KB chunks stays linear
         self._eof = False
 
     async def _fill(self, timeout: float | None) -> bool:
@@ -80,12 +80,14 @@ class StreamReader:
         while True:
             end = self._buffer.find(b"\n")
             if end != -1 and end < limit:
-                line, self._buffer = self._buffer[:end + 1], self._buffer[end + 1:]
+                line = bytes(self._buffer[:end + 1])
+                del self._buffer[:end + 1]
                 return line
             if end >= limit or len(self._buffer) >= limit:
                 raise FramingError(f"a header line longer than {limit} bytes")
             if not await self._fill(None):
-                line, self._buffer = self._buffer, b""
+                line = bytes(self._buffer)
+                self._buffer.clear()
                 return line
 
     async def readexactly(self, n: int, stall: float) -> bytes:
@@ -97,7 +99,8 @@ class StreamReader:
                                    f"(nothing for {stall:g} s: a wrong Content-Length?)") from None
             if not more:
                 raise FramingError(f"end of input after {len(self._buffer)} of {n} body bytes")
-        body, self._buffer = self._buffer[:n], self._buffer[n:]
+        body = bytes(self._buffer[:n])
+        del self._buffer[:n]
         return body
 
 
