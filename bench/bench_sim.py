@@ -117,10 +117,11 @@ def full_run(project: Path, mission: Path, build: Path, speed: float, hosting: l
         bridge = 1000 * sum(v for pid, v in spent.items() if "sim.bridge" in c1[pid][0]) / (t1 - t0)
         per_process = sorted(((1000 * v / (t1 - t0), process_label(c1[pid][0])) for pid, v in spent.items()),
                              reverse=True)
+    paths = trajectories(record)
     return {"code": proc.returncode, "wall": wall, "rtf": float(rtf[-1]) if rtf else nan,
             "mission_sim_s": float(took[-1][0]) if took else nan, "mission_rtf": float(took[-1][2]) if took else nan,
-            "cpu_ms_per_sim_s": cpu, "bridge_ms_per_sim_s": bridge, "per_process": per_process, "tail": out[-1500:], "final": final_poses(record),
-            "stats": trajectory_stats(record)}
+            "cpu_ms_per_sim_s": cpu, "bridge_ms_per_sim_s": bridge, "per_process": per_process, "tail": out[-1500:], "final": final_poses(paths),
+            "stats": trajectory_stats(paths)}
 
 
 def process_label(cmd: str) -> str:
@@ -162,29 +163,30 @@ def tree_cpu(root: int) -> dict[int, tuple[str, float]]:
     return out
 
 
-def final_poses(record: Path) -> dict:
+def trajectories(record: Path) -> dict:
+    """name -> [(x, y, yaw or None)] of every trajectory_*.csv of a run (the ball's has no yaw)."""
     out = {}
     for f in record.glob("trajectory_*.csv"):
-        rows = f.read_text().strip().splitlines()
-        if len(rows) > 1:
-            x, y = rows[-1].split(",")[1:3]
-            out[f.stem[len("trajectory_"):]] = (float(x), float(y))
+        rows = [line.split(",") for line in f.read_text().strip().splitlines()[1:]]
+        out[f.stem[len("trajectory_"):]] = [(float(r[1]), float(r[2]), float(r[3]) if len(r) > 3 else None)
+                                            for r in rows]
     return out
 
 
-def trajectory_stats(record: Path) -> dict:
+def final_poses(paths: dict) -> dict:
+    return {name: pts[-1][:2] for name, pts in paths.items() if pts}
+
+
+def trajectory_stats(paths: dict) -> dict:
     """name -> (heading reversals, path length in m) of each robot's recorded trajectory (a sample
     every 0.2 s of sim time). A control loop that oscillates turns one way and then the other again
     and again: the reversals count the sign changes of the heading between samples (turns under
     0.02 rad per sample are not counted), so a run's count against the count of the same mission at
     --speed 1 shows oscillation that real time does not."""
     out = {}
-    for f in record.glob("trajectory_*.csv"):
-        name = f.stem[len("trajectory_"):]
-        rows = [line.split(",") for line in f.read_text().strip().splitlines()[1:]]
-        if name == "ball" or len(rows) < 2:
+    for name, pts in paths.items():
+        if name == "ball" or len(pts) < 2:
             continue
-        pts = [(float(x), float(y), float(yaw)) for _, x, y, yaw in rows]
         reversals, sign, length = 0, 0, 0.0
         for (x0, y0, a0), (x1, y1, a1) in zip(pts, pts[1:]):
             length += math.dist((x0, y0), (x1, y1))

@@ -8,8 +8,8 @@ in their own processes): PLAN_JSON is a list of `{"robot", "node", "pkg", "exec"
 "ros_args"}`. For each, the container imports the executable's module (the entry point of the
 installed package: each package carries its own copy of the TDL runtime, so robots share no
 module state; only the stateless wire protocol is shared between packages whose copies of it are
-the same source, see SHARED_PURE_MODULES), creates the node with its own command-line arguments (`Node(cli_args=...)`, not
-the process's: name, namespace, parameter files, remappings and `use_sim_time` stay per node), and
+the same source, see SHARED_PURE_MODULES), creates the node with its own command-line arguments
+(`Node(cli_args=...)`, not the process's: name, namespace, parameter files, remappings and `use_sim_time` stay per node), and
 hands it to the module's `component(node)`. One single-threaded executor spins every node; each
 robot's actions run in its own worker threads, as in a process of its own.
 
@@ -80,12 +80,13 @@ def share_pure_modules(package: str, shared: dict[tuple[str, bytes], object]) ->
         return 0
     root = Path(list(spec.submodule_search_locations)[0])
     for name in SHARED_PURE_MODULES:
-        path = root.joinpath(*name.split(".")).with_suffix(".py")
+        full = f"{package}.{name}"
+        if full in sys.modules:  # (a second node of the same robot: settled when its first loaded)
+            continue
         try:
-            source = path.read_bytes()
+            source = root.joinpath(*name.split(".")).with_suffix(".py").read_bytes()
         except OSError:
             continue
-        full = f"{package}.{name}"
         module = shared.get((name, source))
         if module is None:
             shared[(name, source)] = importlib.import_module(full)
