@@ -13,9 +13,10 @@ big input is slower per line). Targets (issue 13): >= 20k lines/s and
 <= 300 MB for any 5 MB input.
 
 The language server (a real `tdl-lsp` over stdio) gets didOpen of a 5 MB document, the time to its
-first publishDiagnostics, then keystrokes (one character typed in a line, each waiting for the
-diagnostics of its version), with the server's CPU time for each (from /proc); the same for the
-tenth-size baseline. Targets: didOpen -> diagnostics <= 5 s, a keystroke <= 200 ms.
+first publishDiagnostics, then keystrokes, each waiting for the diagnostics of its version: a
+character typed in a line, then Enter (every block after it moves), with the server's CPU time for
+each (from /proc); the same for the tenth-size baseline. The server sends at most 1000 diagnostics
+per file (tdl_lsp.state.MAX_DIAGNOSTICS); `--max-diagnostics 0` measures it sending all of them. Targets: didOpen -> diagnostics <= 5 s, a keystroke <= 200 ms.
 """
 
 from __future__ import annotations
@@ -83,7 +84,7 @@ def _cpu(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def lsp(kind: str, fraction: float, keystrokes: int, verbose: bool = False) -> None:
+def lsp(kind: str, fraction: float, keystrokes: int, verbose: bool = False, args: tuple[str, ...] = ()) -> None:
     import json
 
     from fuzz.lsp_raw import RawServer
@@ -102,7 +103,7 @@ def lsp(kind: str, fraction: float, keystrokes: int, verbose: bool = False) -> N
         text = (hostile.valid_file(max(1, int(7_400 * f)), 10) if kind == "valid"
                 else hostile.error_in_every_robot(max(1, int(60_000 * f))))
         uri = "file:///tmp/tdl-bench-hostile.tdl"
-        s = Server()
+        s = Server(args=args)
         try:
             s.initialize()
 
@@ -121,25 +122,35 @@ def lsp(kind: str, fraction: float, keystrokes: int, verbose: bool = False) -> N
             open_wall, open_cpu = time.perf_counter() - t, _cpu(s.proc.pid) - c0
             time.sleep(1.0)  # let a large document's Python warnings finish (python_code.LINT_BUDGET_S)
             lines = text.count("\n")
-            walls, cpus, arrivals = [], [], []
-            for v in range(2, 2 + keystrokes):
-                line = min(lines - 2, 100 + (v * 997) % max(lines - 200, 1))
-                c0, t = _cpu(s.proc.pid), time.perf_counter()
-                s.notify("textDocument/didChange", {"textDocument": {"uri": uri, "version": v}, "contentChanges": [
-                    {"range": {"start": {"line": line, "character": 8}, "end": {"line": line, "character": 8}},
-                     "text": "z"}]})
-                m2 = published(v)
-                walls.append((time.perf_counter() - t) * 1000)
-                arrivals.append((m2["_arrived"] - t) * 1000)
-                cpus.append((_cpu(s.proc.pid) - c0) * 1000)
-                time.sleep(0.05)
+            hwm = 0
+            head = (f"  {kind:<6} {label or 'full':<14} {len(text) / 1e6:5.2f} MB  didOpen -> diagnostics "
+                    f"{open_wall:6.2f} s wall ({open_cpu:5.2f} s CPU, {len(m['params']['diagnostics'])} published)")
+            print(head)
+            v = 2
+            # A typed character, then Enter (a line break and the indentation an editor adds: every
+            # block after it moves down a line), each in its own series of keystrokes.
+            for what, typed in (("typed character", "z"), ("Enter", "\n        ")):
+                walls, cpus, arrivals = [], [], []
+                for k in range(keystrokes):
+                    line = min(lines - 2, 100 + (v * 997) % max(lines - 200, 1))
+                    c0, t = _cpu(s.proc.pid), time.perf_counter()
+                    s.notify("textDocument/didChange", {"textDocument": {"uri": uri, "version": v}, "contentChanges": [
+                        {"range": {"start": {"line": line, "character": 8}, "end": {"line": line, "character": 8}},
+                         "text": typed}]})
+                    m2 = published(v)
+                    walls.append((time.perf_counter() - t) * 1000)
+                    arrivals.append((m2["_arrived"] - t) * 1000)
+                    cpus.append((_cpu(s.proc.pid) - c0) * 1000)
+                    lines += typed.count("\n")
+                    v += 1
+                    time.sleep(0.05)
+                print(f"    {what:<16} median {statistics.median(walls):6.0f} ms wall ({statistics.median(arrivals):5.0f} ms "
+                      f"until its bytes arrived) / {statistics.median(cpus):5.0f} ms CPU, max {max(walls):6.0f} ms "
+                      f"({len(m2['params']['diagnostics'])} published)")
+                if verbose:
+                    print("      each, ms wall (CPU): " + ", ".join(f"{w:.0f} ({c:.0f})" for w, c in zip(walls, cpus)))
             hwm = int(open(f"/proc/{s.proc.pid}/status").read().split("VmHWM:")[1].split()[0]) // 1024
-            print(f"  {kind:<6} {label or 'full':<14} {len(text) / 1e6:5.2f} MB  didOpen -> diagnostics "
-                  f"{open_wall:6.2f} s wall ({open_cpu:5.2f} s CPU, {len(m['params']['diagnostics'])} diagnostics); "
-                  f"keystroke median {statistics.median(walls):6.0f} ms wall ({statistics.median(arrivals):4.0f} ms until "
-                  f"its bytes arrived) / {statistics.median(cpus):4.0f} ms CPU, max {max(walls):6.0f} ms; peak RSS {hwm} MB")
-            if verbose:
-                print("    each keystroke, ms wall (CPU): " + ", ".join(f"{w:.0f} ({c:.0f})" for w, c in zip(walls, cpus)))
+            print(f"    peak RSS {hwm} MB")
         finally:
             s.kill()
 
@@ -150,6 +161,7 @@ def main() -> int:
     ap.add_argument("--fraction", type=float, default=1.0, help="size of the inputs (1.0: 5 MB / 200k lines)")
     ap.add_argument("--keystrokes", type=int, default=7)
     ap.add_argument("--kind", choices=["valid", "errors"], help="the server on one document only")
+    ap.add_argument("--max-diagnostics", type=int, help="passed to tdl-lsp (0: it sends every diagnostic)")
     ap.add_argument("-v", "--verbose", action="store_true", help="every keystroke's figures")
     args = ap.parse_args()
     if args.only != "lsp":
@@ -157,7 +169,8 @@ def main() -> int:
     if args.only != "check":
         print("tdl-lsp (stdio)")
         for kind in ("valid", "errors") if args.kind is None else (args.kind,):
-            lsp(kind, args.fraction, args.keystrokes, args.verbose)
+            lsp(kind, args.fraction, args.keystrokes, args.verbose,
+                ("--max-diagnostics", str(args.max_diagnostics)) if args.max_diagnostics is not None else ())
     return 0
 
 

@@ -23,7 +23,7 @@ from lsprotocol import types as lsp
 from pygls.lsp.server import LanguageServer
 
 from . import features, framing, indexing, python_code
-from .state import ServerState, uri_to_path
+from .state import MAX_DIAGNOSTICS, ServerState, uri_to_path
 from .text_sync import use_fast_documents
 
 log = logging.getLogger("tdl_lsp")
@@ -59,6 +59,18 @@ LINT_AGAIN_S = 0.05
 # `settle` freezes without collecting when more objects than this were made since the last freeze
 # (a parse of a large document; a keystroke's publish makes a few thousand).
 SETTLE_COLLECT_MAX = 500_000
+
+
+def young_objects() -> int:
+    """How many objects the collector tracks outside the frozen ones: what was made since the last
+    freeze. gc.get_count() alone counts allocations net of deallocations: after an Enter in a 5 MB
+    document, the 1.7M objects of the moved blocks made and as many frozen ones freed read as a few
+    hundred, and settle collected them all (1.2-1.9 s). Listing them is cheap next to collecting
+    (C, ~20 ns an object)."""
+    count = gc.get_count()[0]
+    if count > SETTLE_COLLECT_MAX:
+        return count
+    return len(gc.get_objects())
 
 
 class TdlServer(LanguageServer):
@@ -237,7 +249,7 @@ class TdlServer(LanguageServer):
         if isinstance(futures, dict):
             for key in [k for k, f in futures.items() if getattr(f, "done", lambda: False)()]:
                 del futures[key]
-        if gc.get_count()[0] > SETTLE_COLLECT_MAX:
+        if young_objects() > SETTLE_COLLECT_MAX:
             # What was made since the last freeze is a large document's whole model (its first parse:
             # millions of objects, allocated with the collector paused). Collecting them would traverse
             # every one (about 2 s for 5 MB) while the user's first keystroke waits; they are long-lived,
@@ -294,6 +306,13 @@ def initialize(ls: TdlServer, params: lsp.InitializeParams) -> None:
     if not roots and params.root_uri:
         roots = [params.root_uri]
     ls.state.roots = roots
+    options = params.initialization_options
+    limit = options.get("maxDiagnostics") if isinstance(options, dict) else None
+    if isinstance(limit, int) and not isinstance(limit, bool) and limit >= 0:
+        ls.state.max_diagnostics = limit
+    elif limit is not None:
+        _warn(ls, f"initializationOptions.maxDiagnostics must be a whole number >= 0 (0: no limit), not {limit!r}; "
+                  f"using {ls.state.max_diagnostics}")
     use_fast_documents(ls.workspace)  # a keystroke in a 5 MB document is applied in place (tdl_lsp.text_sync)
 
 
@@ -513,7 +532,7 @@ def did_rename(ls: TdlServer, params: lsp.RenameFilesParams) -> None:
 def _result_id(ls: TdlServer, uri: str) -> str:
     """Identifies one file's diagnostics: the workspace version plus the diagnostics' own key, so an
     unchanged file is answered 'unchanged' (and the client keeps what it shows)."""
-    key = hash(tuple((d.code, d.message, d.range, d.severity) for d in ls.state.file_diagnostics(uri)))
+    key = hash(tuple((d.code, d.message, d.range, d.severity) for d in ls.state.shown_diagnostics(uri)))
     return f"{key & 0xFFFFFFFFFFFF:x}"
 
 
@@ -660,6 +679,16 @@ def code_action(ls: TdlServer, params: lsp.CodeActionParams):
 # ----------------------------------------------------------------------------- entry point
 
 
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"not a whole number >= 0: {text!r}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tdl-lsp", description="TDL language server")
     from tdl_core.parser import enable_grammar_cache
@@ -673,7 +702,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--port", type=int, default=2087)
     parser.add_argument("--log-file", help="write the server log here (stdout is the protocol channel)")
     parser.add_argument("--log-level", default="INFO")
+    parser.add_argument("--max-diagnostics", type=_count, default=MAX_DIAGNOSTICS, metavar="N",
+                        help="the most diagnostics sent for one file, and one more saying how many are left out "
+                             f"(default {MAX_DIAGNOSTICS}; 0: all of them)")
     args = parser.parse_args(argv)
+    server.state.max_diagnostics = args.max_diagnostics
     target = {"filename": args.log_file} if args.log_file else {"stream": sys.stderr}
     level = args.log_level.upper()
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s", **target)

@@ -26,6 +26,12 @@ from tdl_core.workspace import shared_ends
 
 log = logging.getLogger("tdl_lsp")
 
+MAX_DIAGNOSTICS = 1000
+"""The most diagnostics one file's publish (or pull report) carries, as compilers stop after so many
+errors: a 5 MB file with an error in every robot has 60k (10.8 MB of JSON that the editor decodes at
+every keystroke). Past it, one TDL003 says how many more there are (`tdl check` lists them all).
+`tdl-lsp --max-diagnostics N` or the initialization option `maxDiagnostics` sets it (0: no limit)."""
+
 SEVERITY = {
     Severity.ERROR: lsp.DiagnosticSeverity.Error,
     Severity.WARNING: lsp.DiagnosticSeverity.Warning,
@@ -169,6 +175,8 @@ class ServerState:
         # and uri -> {id(LSP form): (it, its JSON)} (see `diagnostics_json`)
         self._converted: dict[str, dict[int, tuple[Diagnostic, lsp.Diagnostic]]] = {}
         self._json: dict[str, dict[int, tuple[lsp.Diagnostic, str]]] = {}
+        self.max_diagnostics = MAX_DIAGNOSTICS
+        self._more: dict[str, tuple[int, Position, int, Diagnostic]] = {}  # uri -> its TDL003 (see `shown`)
 
     @property
     def ws(self) -> Workspace:
@@ -368,17 +376,40 @@ class ServerState:
                               severity=SEVERITY[d.severity], code=d.code, source="tdl",
                               related_information=related, data=d.data, tags=tags)
 
-    def diagnostics_for(self, uri: str) -> list[lsp.Diagnostic]:
-        lines = self.lines(uri)
+    def shown(self, uri: str, diags: list[Diagnostic]) -> list[Diagnostic]:
+        """What the client is sent of a file's diagnostics (sorted by position): all of them, or the
+        first `max_diagnostics` and a TDL003 at the place of the first one left out, saying how many
+        more there are. The TDL003 is the same object while its text and place are (the publishes
+        reuse what they converted by identity)."""
+        limit = self.max_diagnostics
+        if limit <= 0 or len(diags) <= limit:
+            self._more.pop(uri, None)
+            return diags
+        more, at = len(diags) - limit, diags[limit].range.start
+        hit = self._more.get(uri)
+        if hit is None or hit[0] != more or hit[1] != at or hit[2] != limit:
+            note = Diagnostic("TDL003", Severity.INFORMATION,
+                              f"{more:,} more diagnostics from here on are not shown (the editor is sent at most "
+                              f"{limit:,} per file); `tdl check` lists them all", uri, Range(at, at))
+            hit = self._more[uri] = (more, at, limit, note)
+        return diags[:limit] + [hit[3]]
+
+    def shown_diagnostics(self, uri: str) -> list[Diagnostic]:
+        """`shown(file_diagnostics(uri))`, plus the internal error diagnostic when a check failed."""
         try:
-            diags = self.file_diagnostics(uri)
+            diags = self.shown(uri, self.file_diagnostics(uri))
         except Exception as e:  # noqa: BLE001
             log.exception("the checks of %s failed", uri)
             self.internal_errors["*"] = f"{type(e).__name__}: {e}"
-            diags = self.ws.document_diagnostics(uri)
+            diags = self.shown(uri, self.ws.document_diagnostics(uri))
         error = self.internal_errors.get(uri) or self.internal_errors.get("*")
         if error:
             diags = diags + [internal_error_diagnostic(uri, error)]
+        return diags
+
+    def diagnostics_for(self, uri: str) -> list[lsp.Diagnostic]:
+        lines = self.lines(uri)
+        diags = self.shown_diagnostics(uri)
         return [self.lsp_diagnostic(d, lines) for d in diags]
 
     def file_diagnostics(self, uri: str, core: list[Diagnostic] | None = None) -> list[Diagnostic]:
@@ -439,7 +470,7 @@ class ServerState:
         out = {}
         all_diags = self._all_diagnostics()
         for uri, diags in all_diags.items():
-            diags = self.file_diagnostics(uri, diags)
+            diags = self.shown(uri, self.file_diagnostics(uri, diags))
             error = self.internal_errors.get(uri) or self.internal_errors.get("*")
             if error:
                 diags = diags + [internal_error_diagnostic(uri, error)]
@@ -460,6 +491,7 @@ class ServerState:
         for uri in list(self.published):
             if uri not in all_diags:
                 del self.published[uri]
+                self._more.pop(uri, None)
                 self._converted.pop(uri, None)
                 self._json.pop(uri, None)
                 out[uri] = []

@@ -23,7 +23,8 @@ def sections() -> dict[str, list[str]]:
 
 def test_every_code_is_documented():
     assert set(CODES) <= set(sections())
-    assert set(CODES) | {"TDL000"} == set(sections())
+    # (TDL000: an input tdl check cannot read; TDL003: tdl-lsp's own, tests/lsp/test_large_documents.py)
+    assert set(CODES) | {"TDL000", "TDL003"} == set(sections())
 
 
 @pytest.mark.parametrize("code", sorted(CODES))

@@ -19,9 +19,9 @@ def frame(obj, length: int | None = None) -> bytes:
 
 
 class RawServer:
-    def __init__(self, root: Path | None = None) -> None:
+    def __init__(self, root: Path | None = None, args: tuple[str, ...] = ()) -> None:
         env = dict(os.environ, PYTHONPATH=str(REPO))
-        self.proc = subprocess.Popen([sys.executable, "-m", "tdl_lsp.server"], cwd=str(root or REPO), env=env,
+        self.proc = subprocess.Popen([sys.executable, "-m", "tdl_lsp.server", *args], cwd=str(root or REPO), env=env,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         self.messages: queue.Queue = queue.Queue()
         threading.Thread(target=self._read, daemon=True).start()

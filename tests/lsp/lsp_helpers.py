@@ -260,10 +260,13 @@ def copy_workspace(dest: Path, source: Path = FIXTURE_WS) -> Path:
     return root
 
 
-async def start(root: Path, *, folders: bool = True, wait_indexed: bool = True, **caps) -> Session:
-    client = await ClientServerConfig(server_command=SERVER_CMD, client_factory=make_client).start()
+async def start(root: Path, *, folders: bool = True, wait_indexed: bool = True, server_args: tuple[str, ...] = (),
+                initialization_options=None, **caps) -> Session:
+    """`server_args`: more command-line arguments of tdl-lsp; `initialization_options`: what the client
+    sends as InitializeParams.initializationOptions."""
+    client = await ClientServerConfig(server_command=SERVER_CMD + list(server_args), client_factory=make_client).start()
     params = lsp.InitializeParams(
-        capabilities=make_capabilities(**caps),
+        capabilities=make_capabilities(**caps), initialization_options=initialization_options,
         root_uri=root.as_uri(),
         workspace_folders=[lsp.WorkspaceFolder(uri=root.as_uri(), name=root.name)] if folders else None)
     result = await asyncio.wait_for(client.initialize_session(params), TIMEOUT)

@@ -355,3 +355,59 @@ async def test_workspace_pull_diagnostics_cover_files_not_open(start_session):
         lsp.DocumentDiagnosticParams(text_document=s.doc("tasks/play.tdl"),
                                      previous_result_id=changed["tasks/play.tdl"].result_id))
     assert doc.kind == "unchanged"
+
+
+# ----------------------------------------------------------------------------- the diagnostics limit
+
+MANY_ERRORS = "".join(f"robot broken{i}:\n    simpleAction go{i}()\n        pass\n" for i in range(8))
+
+
+def _key(d: lsp.Diagnostic) -> tuple:
+    r = d.range
+    return (d.code, d.message, r.start.line, r.start.character, r.end.line, r.end.character)
+
+
+async def _published(start_session, **kwargs) -> list[lsp.Diagnostic]:
+    s = await start_session(**kwargs)
+    s.open("robots/broken.tdl", MANY_ERRORS)
+    return await s.diagnostics("robots/broken.tdl", version=1)
+
+
+async def test_a_file_with_more_diagnostics_than_the_limit_gets_the_first_ones_and_a_count(start_session):
+    everything = await _published(start_session, server_args=("--max-diagnostics", "0"))
+    assert len(everything) == 16 and sorted({d.code for d in everything}) == ["TDL001", "TDL301"]
+    for kwargs in ({"server_args": ("--max-diagnostics", "3")}, {"initialization_options": {"maxDiagnostics": 3}}):
+        shown = await _published(start_session, **kwargs)
+        assert [_key(d) for d in shown[:3]] == [_key(d) for d in everything[:3]], kwargs
+        assert len(shown) == 4
+        more = shown[3]
+        assert more.code == "TDL003" and more.severity == lsp.DiagnosticSeverity.Information
+        assert more.message.startswith("13 more diagnostics from here on are not shown") and "tdl check" in more.message
+        assert more.range.start == more.range.end == everything[3].range.start
+
+
+async def test_the_count_follows_the_edits_and_goes_away_under_the_limit(start_session):
+    s = await start_session(server_args=("--max-diagnostics", "14"))
+    s.open("robots/broken.tdl", MANY_ERRORS)
+    shown = await s.diagnostics("robots/broken.tdl", version=1)
+    assert len(shown) == 15 and shown[-1].code == "TDL003" and shown[-1].message.startswith("2 more ")
+    v = s.replace("robots/broken.tdl", "simpleAction go7()", "simpleAction go7():")
+    shown = await s.diagnostics("robots/broken.tdl", version=v)
+    assert len(shown) == 15 and shown[-1].code == "TDL003" and shown[-1].message.startswith("1 more ")
+    v = s.replace("robots/broken.tdl", "simpleAction go6()", "simpleAction go6():")
+    shown = await s.diagnostics("robots/broken.tdl", version=v)
+    assert len(shown) == 14 and "TDL003" not in {d.code for d in shown}
+
+
+async def test_pull_reports_are_limited_too(start_session):
+    s = await start_session(pull=True, initialization_options={"maxDiagnostics": 2})
+    s.open("robots/broken.tdl", MANY_ERRORS)
+    shown = await s.diagnostics("robots/broken.tdl", until=lambda ds: len(ds) == 3)
+    assert shown[-1].code == "TDL003" and shown[-1].message.startswith("14 more ")
+
+
+async def test_a_bad_limit_option_is_reported_and_the_default_kept(start_session):
+    s = await start_session(initialization_options={"maxDiagnostics": "lots"})
+    assert any("maxDiagnostics" in m.message for m in s.client.messages)
+    s.open("robots/broken.tdl", MANY_ERRORS)
+    assert len(await s.diagnostics("robots/broken.tdl", version=1)) == 16

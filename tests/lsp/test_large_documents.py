@@ -351,3 +351,21 @@ def test_a_sorted_list_after_an_edit_is_the_plain_sort():
             assert _same(got, sorted_diagnostics(new))
             spliced += old != new
     assert spliced > 150
+
+
+def test_the_documented_tdl003_is_what_the_server_says():
+    """docs/diagnostics.md's TDL003 example: 60k diagnostics, one every 4 lines at column 5."""
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "diagnostics.md").read_text(encoding="utf-8")
+    documented = doc.split("## TDL003", 1)[1].split("```\n", 2)[1].strip()
+    state = ServerState()
+    diags = [Diagnostic("TDL001", Severity.ERROR, "syntax error", "big.tdl", Range(Position(4 * k + 1, 4), Position(4 * k + 1, 9)))
+             for k in range(60_000)]
+    shown = state.shown("big.tdl", diags)
+    assert len(shown) == 1001 and shown[:1000] == diags[:1000]
+    d = shown[-1]
+    line = f"{d.file}:{d.range.start.line + 1}:{d.range.start.column + 1}: {d.severity.value}: {d.message} [{d.code}]"
+    assert line == documented
+    assert state.shown("big.tdl", diags)[-1] is d  # the same object while nothing changed
+    assert state.shown("big.tdl", diags[:1000]) == diags[:1000]

@@ -100,6 +100,7 @@ def test_the_idle_full_collection_waits_for_garbage_worth_it(monkeypatch):
     after a freeze without a collection (a large document's first parse), and after FULL_GC_EDITS."""
     gc_calls = _Collector(monkeypatch)
     S, ls = _idle_server()
+    monkeypatch.setattr(S, "young_objects", lambda: 3000)  # (this test process is not frozen: a keystroke's)
     for _ in range(100):
         ls.settle()
     ls.idle_gc()
@@ -123,6 +124,29 @@ def test_the_idle_full_collection_waits_for_garbage_worth_it(monkeypatch):
     ls.settle()
     ls.idle_gc()
     assert gc_calls.full() == 2
+
+
+def test_objects_made_since_the_freeze_are_counted_even_when_as_many_frozen_ones_were_freed():
+    """An Enter in a large document makes its moved blocks anew and frees the old ones (frozen): the
+    collector's own count, net of the frees, is small, but what settle would collect is not."""
+    import subprocess
+    import sys
+
+    code = """if True:
+        import gc
+        from tdl_lsp import server as S
+        gc.disable()
+        old = [[k] for k in range(700_000)]
+        gc.collect()
+        gc.freeze()
+        new = [[k] for k in range(700_000)]  # (made first, as the moved blocks are)
+        del old
+        print(gc.get_count()[0] < S.SETTLE_COLLECT_MAX, S.young_objects() > S.SETTLE_COLLECT_MAX)
+        gc.freeze()
+        print(S.young_objects() < 1000)
+    """
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
+    assert out.stdout.split() == ["True", "True", "True"], out.stdout + out.stderr
 
 
 def test_what_the_warm_up_loaded_is_frozen_on_the_server_loop(monkeypatch):
