@@ -261,8 +261,10 @@ def remember_robot_checks(on: bool = True) -> None:
 
 
 @without_collection
-def check_document(doc: Document) -> list[Diagnostic]:
-    """Per-document checks that need no other file: embedded code, ROS names, duplicates in a robot."""
+def check_document(doc: Document, moved=None) -> list[Diagnostic]:
+    """Per-document checks that need no other file: embedded code, ROS names, duplicates in a robot.
+    `moved` (an incremental.Moved of the robots): the robots an edit above them only moved, whose
+    remembered diagnostics are moved with them."""
     f = doc.file
     memo = _ROBOT_CHECKS
     if memo is None:
@@ -271,26 +273,29 @@ def check_document(doc: Document) -> list[Diagnostic]:
         for robot in doc.robots:
             out.extend(_check_robot(doc, robot, f))
     else:
-        out = _remembered_robot_checks(doc, memo)
+        out = _remembered_robot_checks(doc, memo, moved)
     for ct in doc.composite_tasks:
         _duplicates(ct.tasks, f"in composite task {ct.name!r}", "task", f, out)
     return out
 
 
-def _remembered_robot_checks(doc: Document, memo: dict) -> list[Diagnostic]:
+def _remembered_robot_checks(doc: Document, memo: dict, moved=None) -> list[Diagnostic]:
     """check_document's robot part with the file's last results (memo[file]: its robots, a (robot,
     diagnostics) per robot, their diagnostics concatenated, and how many the robots before each hold):
     the robots both versions start and end with (the same objects, incremental.shared_ends) keep their
     part of the list, sliced; only those between are looked up by identity or checked. A keystroke in
-    a document of 60k robots reads one, not all of them."""
+    a document of 60k robots reads one, not all of them. The robots at the end that an edit above
+    them moved (`moved`, incremental.moved_ends) keep their diagnostics, moved by as many lines."""
+    from .incremental import _fast_shift, moved_ends
+
     f = doc.file
     robots = doc.robots
     last = memo.get(f)
     if last is None:
-        old_robots, old_hits, old_out, old_cum, i, j = (), [], [], [0], 0, 0
+        old_robots, old_hits, old_out, old_cum, i, j, dl = (), [], [], [0], 0, 0, 0
     else:
         old_robots, old_hits, old_out, old_cum = last
-        i, j = shared_ends(old_robots, robots)
+        i, j, dl = moved_ends(moved, old_robots, robots)
     n, m = len(old_robots), len(robots)
     known = {id(h[0]): h for h in old_hits[i:n - j]}
     mid = robots[i:m - j]
@@ -305,8 +310,13 @@ def _remembered_robot_checks(doc: Document, memo: dict) -> list[Diagnostic]:
         out.extend(hit[1])
         c += len(hit[1])
         cum.append(c)
-    hits.extend(old_hits[n - j:])
-    out.extend(old_out[old_cum[n - j]:])
+    if dl:  # the robots at the end moved: their diagnostics too
+        tail = [(r, [_fast_shift(d, dl) for d in h[1]] if h[1] else h[1]) for r, h in zip(robots[m - j:], old_hits[n - j:])]
+        hits.extend(tail)
+        out.extend(d for _, ds in tail for d in ds)
+    else:
+        hits.extend(old_hits[n - j:])
+        out.extend(old_out[old_cum[n - j]:])
     d = c - old_cum[n - j]
     cum.extend(old_cum[n - j + 1:] if d == 0 else [x + d for x in old_cum[n - j + 1:]])
     if len(memo) > 256 and f not in memo:

@@ -13,6 +13,7 @@ import dataclasses
 import operator
 import re
 from itertools import islice
+from typing import NamedTuple
 
 from . import layout
 from .diagnostics import Diagnostic, Related, Severity
@@ -206,6 +207,29 @@ def _shift(obj, dl: int):
     return obj
 
 
+class Moved(NamedTuple):
+    """What an edit above the end of a document moved: the last `j` elements of `new` (a version's
+    robots, or its parse diagnostics) are those of `old` (the previous version's tuple) moved by `dl`
+    lines: the same blocks' texts, parsed alike, only their line numbers differ. A consumer that keeps
+    per-object results (checks, warnings, index entries) takes those of the old objects, moved, for
+    them, instead of reading 60k robots again after a line break (`moved_ends`)."""
+
+    old: tuple
+    new: tuple
+    j: int
+    dl: int
+
+
+def moved_ends(moved: "Moved | None", old, new) -> tuple[int, int, int]:
+    """(i, j, dl): the first i elements of `old` and `new` are the same objects; the last j are the
+    same objects (dl 0), or, when `moved` describes these two tuples, old's last j moved by dl lines.
+    (i and j never overlap.)"""
+    i, j = shared_ends(old, new)
+    if moved is not None and moved.old is old and moved.new is new and moved.j > j and moved.dl:
+        return i, min(moved.j, len(old) - i, len(new) - i), moved.dl
+    return i, j, 0
+
+
 class _Entry:
     __slots__ = ("line", "robots", "composites", "diagnostics")
 
@@ -263,8 +287,16 @@ class IncrementalParser:
         self.hits = 0
         self.misses = 0
         self.member_parses = 0
+        # file -> (robots, diagnostics): what its last parse moved (`Moved`), until `forget_moves`
+        self.moves: dict[str, tuple[Moved, Moved]] = {}
+
+    def forget_moves(self) -> None:
+        """Drop the previous versions the move descriptors hold (called once their consumers have
+        run: the old objects are freed then, not on the next keystroke's path)."""
+        self.moves.clear()
 
     def parse(self, file: str, text: str) -> Document:
+        self.moves.pop(file, None)
         last = self._last.get(file)
         starts = None
         if last is not None:
@@ -369,9 +401,12 @@ class IncrementalParser:
             diags = last.diags[:d0] + mid_d + last.diags[d1:]
         else:  # the blocks after the edit moved: shifted (their texts are the same)
             suffix = [_shifted(e, dl) for e in old_entries[old_hi:]]
-            robots = last.robots[:r0] + mid_r + tuple(r for e in suffix for r in e.robots)
+            moved_r = tuple(r for e in suffix for r in e.robots)
+            moved_d = tuple(d for e in suffix for d in e.diagnostics)
+            robots = last.robots[:r0] + mid_r + moved_r
             composites = last.composites[:c0] + mid_c + tuple(c for e in suffix for c in e.composites)
-            diags = last.diags[:d0] + mid_d + tuple(d for e in suffix for d in e.diagnostics)
+            diags = last.diags[:d0] + mid_d + moved_d
+            self.moves[file] = (Moved(last.robots, robots, len(moved_r), dl), Moved(last.diags, diags, len(moved_d), dl))
         state = _Last.__new__(_Last)
         state.text, state.starts = text, starts
         state.keys = old_keys[:lo] + mid_keys + old_keys[old_hi:]
@@ -447,6 +482,7 @@ class IncrementalParser:
         return _Entry(0, (robot,), (), ())
 
     def forget(self, file: str) -> None:
+        self.moves.pop(file, None)
         self._last.pop(file, None)
         self._members.pop(file, None)
 

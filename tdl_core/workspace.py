@@ -15,7 +15,7 @@ from functools import cached_property
 from . import checks
 from .diagnostics import Diagnostic, sorted_after_edit, sorted_diagnostics
 from .model import ActionRef, CompositeTask, Document, Robot, SimpleAction, Task
-from .incremental import IncrementalParser, shared_ends  # noqa: F401 (shared_ends: tdl_lsp imports it from here)
+from .incremental import IncrementalParser, moved_ends, shared_ends  # noqa: F401 (shared_ends: tdl_lsp imports it from here)
 from .parser import normalize_line_breaks, parse_document
 
 
@@ -40,8 +40,9 @@ class Reference(NamedTuple):
 class _DocIndex:
     """What one document contributes to the index; computed once per parsed Document."""
 
-    def __init__(self, doc: Document, previous: "_DocIndex | None" = None) -> None:
+    def __init__(self, doc: Document, previous: "_DocIndex | None" = None, moved=None) -> None:
         self.file = doc.file
+        self._moved = moved  # (incremental.Moved of the robots: see changes_since)
         self._sigs: dict[str, tuple] = {}
         self._changes: tuple | None = None  # (before, names, changed) of changes_since
         self.robots = doc.robots
@@ -169,6 +170,13 @@ class _DocIndex:
             return cached[1], cached[2]
         old, new = before.robots, self.robots
         i, j = self._edit_of(before)
+        # The robots at the end that an edit above them only moved (incremental.moved_ends) implement
+        # what they did: their names are touched (their entries hold new objects), none changed.
+        _, k, dl = moved_ends(self._moved, old, new)
+        moved_names = set()
+        if dl and k > j:
+            moved_names = {a.name for r in old[len(old) - k:len(old) - j] for a in r.simple_actions}
+            j = k
 
         def contributions(robots) -> dict[str, list]:
             out: dict[str, list] = {}
@@ -180,6 +188,7 @@ class _DocIndex:
         was, now = contributions(old[i:len(old) - j]), contributions(new[i:len(new) - j])
         names = was.keys() | now.keys()
         changed = {name for name in names if was.get(name) != now.get(name)}
+        names |= moved_names
         self._changes = (before, names, changed)
         return names, changed
 
@@ -288,7 +297,7 @@ class _Index:
                 changed.update(p.impls)
             self.changed_names = changed
             for p in parts:
-                p._changes = p._edit = None  # (they hold the previous version's part: versions must not chain)
+                p._changes = p._edit = p._moved = None  # (they hold the previous version's part: versions must not chain)
             # The signatures the last versions made, newest first, each with the names changed since:
             # a name none of them changed keeps its object (a rename after a few keystrokes in code,
             # which ask for none, finds those of the versions before them: not made again).
@@ -431,8 +440,12 @@ class _Index:
             self._robot_order = {id(r): i for i, r in enumerate(self.robots)}
         return self._robot_order
 
-    def release_previous(self) -> None:
-        """Called when the next version exists, so that versions do not chain in memory."""
+    def release_previous(self, graveyard: list | None = None) -> None:
+        """Called when the next version exists, so that versions do not chain in memory. With a
+        `graveyard`, the version this one held is put there (freed when the caller empties it: the
+        language server, after its publish; freeing a 5 MB document's index takes ~150 ms)."""
+        if graveyard is not None and self._previous is not None:
+            graveyard.append(self._previous)
         self._previous = None
 
 
@@ -474,6 +487,7 @@ class Workspace:
         self._unused_cache: dict[int, tuple] = {}  # id(robot) -> (robot, names token, its TDL301)
         self._used_names: tuple = (None, None)  # (index.refs, a token that changes with its names)
         self._sorted: dict[str, tuple[list, list]] = {}  # file -> (its diagnostics, sorted) last given
+        self._graveyard: list = []  # old index versions, freed by forget_moves (see _Index.release_previous)
 
     # ----- documents
     def set_document(self, file: str, text: str) -> Document:
@@ -483,9 +497,23 @@ class Workspace:
             return old
         doc = self._parser.parse(file, text) if self._parser is not None else parse_document(file, text)
         self._docs[file] = doc
-        self._doc_diags[file] = checks.explain_indentation(doc, list(doc.diagnostics) + checks.check_document(doc))
+        moved = self.moves(file)
+        found = checks.check_document(doc, moved[0]) if moved else checks.check_document(doc)
+        self._doc_diags[file] = checks.explain_indentation(doc, list(doc.diagnostics) + found)
         self._changed()
         return doc
+
+    def moves(self, file: str):
+        """(robots, diagnostics) of the file's last parse: what an edit above them only moved
+        (incremental.Moved), or None."""
+        return self._parser.moves.get(file) if self._parser is not None else None
+
+    def forget_moves(self) -> None:
+        """Called when the consumers of the last edits have run (the language server: after its
+        publish): the previous versions the move descriptors hold are freed then."""
+        self._graveyard.clear()
+        if self._parser is not None:
+            self._parser.forget_moves()
 
     def remove_document(self, file: str) -> None:
         if self._docs.pop(file, None) is not None:
@@ -521,13 +549,16 @@ class Workspace:
             if cached is None or cached[0] is not doc:
                 if by_file is None:
                     by_file = {part.file: part for _, part in self._parts.values()}
-                cached = (doc, _DocIndex(doc, by_file.get(doc.file)))
+                moved = self.moves(doc.file)
+                cached = (doc, _DocIndex(doc, by_file.get(doc.file), moved[0] if moved else None))
             live[id(doc)] = cached
             parts.append(cached[1])
         self._parts = live
         index = _Index(parts, self._last_index)
         if self._last_index is not None:
-            self._last_index.release_previous()
+            if len(self._graveyard) >= 2:  # (nobody empties it: a caller that never calls forget_moves)
+                del self._graveyard[0]
+            self._last_index.release_previous(self._graveyard)
         self._last_index = index
         return index
 

@@ -33,7 +33,7 @@ from lsprotocol import types as lsp
 from tdl_core import CodeBlock, Diagnostic, Document, Range, Robot, Severity
 from tdl_core.checks import python_syntax_error
 from tdl_core.text import Position
-from tdl_core.workspace import shared_ends
+from tdl_core.workspace import moved_ends, shared_ends
 
 from .state import ServerState, path_to_uri
 
@@ -551,11 +551,13 @@ def _shift_lines(diags: list[Diagnostic], dl: int) -> list[Diagnostic]:
                              Position(d.range.end.line + dl, d.range.end.column))) for d in diags]
 
 
-def lint_document(doc: Document | None) -> list[Diagnostic]:
+def lint_document(doc: Document | None, moved=None) -> list[Diagnostic]:
     """TDL204 warnings of every Python block of a document. Remembered for the document object (a
     publish after an edit elsewhere costs nothing here), for each robot object and for each block's
     text, inputs and line (typing in one action lints that action only). A large document may come
-    back incomplete: see LINT_BUDGETED_BLOCKS and `lint_pending`."""
+    back incomplete: see LINT_BUDGETED_BLOCKS and `lint_pending`. `moved` (tdl_core.incremental.Moved
+    of the robots): the robots at the end that an edit above them only moved keep their warnings,
+    moved by as many lines."""
     if doc is None:
         return []
     import time
@@ -565,7 +567,7 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
         return cached.out
     resuming = cached is not None and cached.doc is doc  # the next round of a lint still pending
     if cached is not None and not resuming:
-        out = _lint_edit(doc, cached)
+        out = _lint_edit(doc, cached, moved)
         if out is not None:
             return out
     old_robots = cached.robots if cached is not None else {}
@@ -645,7 +647,7 @@ def lint_document(doc: Document | None) -> list[Diagnostic]:
 LINT_EDITS_MAX = 200
 
 
-def _lint_edit(doc: Document, cached: _Linted) -> list[Diagnostic] | None:
+def _lint_edit(doc: Document, cached: _Linted, moved=None) -> list[Diagnostic] | None:
     """`lint_document` of a new version of a linted document when only a few robots differ (the same
     objects at the start and at the end: a keystroke): those robots are linted, the others' warnings
     are the previous version's parts of `out` (the robots' warnings follow one another in robot
@@ -654,9 +656,9 @@ def _lint_edit(doc: Document, cached: _Linted) -> list[Diagnostic] | None:
     old, new = cached.doc.robots, doc.robots
     if cached.edits >= LINT_EDITS_MAX or cached.doc.file != doc.file:
         return None
-    i, j = shared_ends(old, new)
+    i, j, dl = moved_ends(moved, old, new)
     gone, came = old[i:len(old) - j], new[i:len(new) - j]
-    if len(gone) > 16 or len(came) > 16:
+    if len(gone) > 16 or len(came) > 16 or (dl and cached.pending):
         return None
     robots, blocks, partial = cached.robots, cached.blocks, cached.partial
 
@@ -679,6 +681,13 @@ def _lint_edit(doc: Document, cached: _Linted) -> list[Diagnostic] | None:
             a = b - sum(count(r) for r in gone)
     except KeyError:  # (a robot the last pass did not reach: cannot happen)
         return None
+    if dl:  # the robots at the end moved (their blocks' texts are the same): so do their warnings
+        for r, moved_robot in zip(old[len(old) - j:], new[len(new) - j:]):
+            hit = robots.pop(id(r), None)
+            if hit is None or hit[0] is not r:
+                _LINTED.pop(doc.file, None)  # (not linted whole: cannot happen when not pending)
+                return None
+            robots[id(moved_robot)] = (moved_robot, _shift_lines(hit[1], dl) if hit[1] else hit[1], hit[2])
     mid: list[Diagnostic] = []
     for r in gone:
         robots.pop(id(r), None)
@@ -703,7 +712,10 @@ def _lint_edit(doc: Document, cached: _Linted) -> list[Diagnostic] | None:
             mine.extend(diags)
         robots[id(robot)] = (robot, mine, keys)
         mid.extend(mine)
-    out = cached.out[:a] + mid + cached.out[b:]
+    if dl:
+        out = cached.out[:a] + mid + [d for r in new[len(new) - j:] for d in robots[id(r)][1]]
+    else:
+        out = cached.out[:a] + mid + cached.out[b:]
     resume = (0, 0)
     if cached.pending:  # the first robot not linted whole, in the new version
         r, done = cached.resume

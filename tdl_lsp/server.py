@@ -176,6 +176,7 @@ class TdlServer(LanguageServer):
                     gc.enable()
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
+        self.state.forget_moves()
         self.settle()
         self._lint_again()
 

@@ -202,6 +202,13 @@ class ServerState:
                     gc.enable()
         return self._ws
 
+    def forget_moves(self) -> None:
+        """After a publish: what the last edits moved has been taken by every consumer (the checks,
+        the index, the Python warnings); the previous versions it held are freed now, with the
+        diagnostics sent (tdl_core Workspace.forget_moves)."""
+        if not self._pending:
+            self._ws.forget_moves()
+
     # ----- documents
     def text(self, uri: str) -> str:
         doc = self.ws.document(uri)
@@ -419,7 +426,8 @@ class ServerState:
         if uri in self.open and self.python_warnings:
             from . import python_code
 
-            extra = python_code.lint_document(self.ws.document(uri))
+            moved = self.ws.moves(uri)
+            extra = python_code.lint_document(self.ws.document(uri), moved[0] if moved else None)
             if extra:
                 diags = _merged(diags, extra)
         return diags
