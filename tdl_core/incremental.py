@@ -488,8 +488,8 @@ class IncrementalParser:
 
 
 def _shifted(entry: _Entry, dl: int) -> _Entry:
-    return _Entry(entry.line + dl, _fast_shift(entry.robots, dl), _fast_shift(entry.composites, dl),
-                  tuple([_fast_shift(d, dl) for d in entry.diagnostics]))
+    return _Entry(entry.line + dl, tuple([_lazy_moved_robot(r, dl) for r in entry.robots]),
+                  _fast_shift(entry.composites, dl), tuple([_fast_shift(d, dl) for d in entry.diagnostics]))
 
 
 def _shift_diag(d: Diagnostic, dl: int) -> Diagnostic:
@@ -606,3 +606,86 @@ def _shifters() -> dict:
 
 
 _SHIFTERS = _shifters()
+
+
+# Moved robots are made lazily: a line break typed near the top of a 5 MB document moves 7k robots
+# with 72k simple actions (1.7M objects made by `_fast_shift`: ~0.7 s), and the consumers that know
+# what moved (`Moved`: the checks, the index's names, the Python warnings) read none of them. A moved
+# robot holds its name and file; the rest is made, moved, when first read (`model._LazyRanges`), its
+# simple actions lazily in turn (the index reads their names only). Moving a robot that is still lazy
+# moves its origin further: never a chain.
+_R_NAME, _R_FILE = Robot.__dict__["name"].__set__, Robot.__dict__["file"].__set__
+_R_ACTIONS, _R_NODES = Robot.__dict__["simple_actions"].__set__, Robot.__dict__["ros_nodes"].__set__
+_A_NAME, _A_ROBOT = SimpleAction.__dict__["name"].__set__, SimpleAction.__dict__["robot"].__set__
+_LAZY_GET, _LAZY_SET = _LAZY_SLOT.__get__, _LAZY_SLOT.__set__
+
+
+def _moved_robot_fields(robot: Robot, dl: int) -> tuple:
+    """Robot._LAZY of `robot` moved by dl lines."""
+    setup = robot.setup
+    return (_shift_range(robot.range, dl), _shift_range(robot.name_range, dl),
+            _shift_value(robot.published_data, dl), None if setup is None else _SHIFTERS[CodeBlock](setup, dl))
+
+
+def _moved_action_fields(action: SimpleAction, dl: int) -> tuple:
+    """SimpleAction._LAZY of `action` moved by dl lines."""
+    code = action.code
+    return (_shift_value(action.parameters, dl), None if code is None else _SHIFTERS[CodeBlock](code, dl),
+            _shift_range(action.range, dl), _shift_range(action.name_range, dl), _shift_range(action.header_range, dl))
+
+
+def _origin(obj, cls, make, dl: int) -> tuple:
+    """(object, dl) to make a lazy move of `obj` from: obj's own origin when it is a lazy move still."""
+    try:
+        lazy = _LAZY_GET(obj, cls)
+    except AttributeError:
+        return obj, dl
+    if lazy is None:
+        return obj, dl
+    if lazy[0] is make:
+        origin, d0 = lazy[1]
+        return origin, d0 + dl
+    getattr(obj, cls._LAZY[0])  # lazy otherwise (not made by this module): made now
+    return obj, dl
+
+
+def _lazy_moved_robot(robot: Robot, dl: int) -> Robot:
+    """`_fast_shift(robot, dl)`, made when first read; its simple actions (what the index reads: their
+    names and parameter counts) are moved lazily now, its ROS nodes moved now."""
+    out = _onew(Robot)
+    _R_NAME(out, robot.name)
+    _R_FILE(out, robot.file)
+    nodes = robot.ros_nodes  # (usually none; the Python warnings count them)
+    _R_NODES(out, _shift_value(nodes, dl) if nodes else nodes)
+    try:
+        lazy = _LAZY_GET(robot, Robot)
+    except AttributeError:  # a robot as parsed: so are its simple actions (never lazy)
+        lazy = None
+        make = _moved_action_fields
+        _R_ACTIONS(out, tuple([_lazy_action(make, a, dl) for a in robot.simple_actions]))
+    else:  # a robot moved before: its simple actions are moves too (made or not)
+        _R_ACTIONS(out, tuple([_lazy_moved_action(a, dl) for a in robot.simple_actions]))
+    if lazy is not None and lazy[0] is _moved_robot_fields:
+        origin, d0 = lazy[1]
+        _LAZY_SET(out, (_moved_robot_fields, (origin, d0 + dl)))
+    else:
+        _LAZY_SET(out, (_moved_robot_fields, _origin(robot, Robot, _moved_robot_fields, dl)))
+    return out
+
+
+def _lazy_action(make, action: SimpleAction, dl: int) -> SimpleAction:
+    """A lazy move of an action that is no move itself."""
+    out = _onew(SimpleAction)
+    _A_NAME(out, action.name)
+    _A_ROBOT(out, action.robot)
+    _LAZY_SET(out, (make, (action, dl)))
+    return out
+
+
+def _lazy_moved_action(action: SimpleAction, dl: int) -> SimpleAction:
+    """`_fast_shift(action, dl)`, made when first read."""
+    out = _onew(SimpleAction)
+    _A_NAME(out, action.name)
+    _A_ROBOT(out, action.robot)
+    _LAZY_SET(out, (_moved_action_fields, _origin(action, SimpleAction, _moved_action_fields, dl)))
+    return out

@@ -81,7 +81,10 @@ class PublishedTopic:
 
 
 @dataclass(frozen=True, slots=True)
-class SimpleAction:
+class SimpleAction(_LazyRanges):
+    """A simple action of a robot. One that an edit above it moved may be made with only its name
+    and robot set, the rest made (moved) when first read (`incremental._lazy_moved`)."""
+
     name: str
     parameters: tuple[Parameter, ...]
     code: CodeBlock | None
@@ -90,13 +93,24 @@ class SimpleAction:
     header_range: Range
     robot: str
 
+    _LAZY = ("parameters", "code", "range", "name_range", "header_range")
+
     @property
     def arity(self) -> int:
-        return len(self.parameters)
+        try:
+            return len(_ACTION_PARAMETERS(self))
+        except AttributeError:  # a moved action not made yet: its origin's (moving keeps the count)
+            lazy = _LAZY_SLOT.__get__(self, SimpleAction)
+            if lazy is not None and type(lazy[1][0]) is SimpleAction:
+                return lazy[1][0].arity
+            return len(self.parameters)
 
     @property
     def signature(self) -> str:
         return f"{self.name}({', '.join(p.name for p in self.parameters)})"
+
+
+_ACTION_PARAMETERS = SimpleAction.__dict__["parameters"].__get__
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,7 +139,10 @@ class RosNode:
 
 
 @dataclass(frozen=True, slots=True)
-class Robot:
+class Robot(_LazyRanges):
+    """A robot. One that an edit above it moved may be made with only its name and file set, the rest
+    made (moved, its simple actions lazily in turn) when first read (`incremental._lazy_moved`)."""
+
     name: str
     file: str
     range: Range
@@ -134,6 +151,8 @@ class Robot:
     setup: CodeBlock | None = None
     simple_actions: tuple[SimpleAction, ...] = ()
     ros_nodes: tuple[RosNode, ...] = ()
+
+    _LAZY = ("range", "name_range", "published_data", "setup")
 
     def code_blocks(self):
         """Every embedded block of the robot: setup, simple actions, custom nodes, Parameters."""

@@ -186,20 +186,50 @@ def test_a_line_break_above_many_blocks_shifts_them_cheaply() -> None:
             if event in ("call", "c_call"):
                 count += 1
 
-        saved = incremental._fast_shift, incremental._shift_value
+        saved = incremental._fast_shift, incremental._shift_value, incremental._lazy_moved_robot
         if how == "generic":
             incremental._fast_shift = lambda obj, dl: (incremental._shift_diag(obj, dl) if isinstance(obj, incremental.Diagnostic)
                                                        else incremental._shift(obj, dl))
+            incremental._lazy_moved_robot = incremental._shift
         try:
             edited = text.replace("\n", "\n\n", 2)  # a line after the first robot's header and a blank line
             sys.setprofile(profile)
             doc = p.parse("f.tdl", edited)
+            # (a moved robot is made when first read: read them all, and all their simple actions)
+            made = [(r.range, [a.range for a in r.simple_actions]) for r in doc.robots]
         finally:
             sys.setprofile(None)
-            incremental._fast_shift, incremental._shift_value = saved
+            incremental._fast_shift, incremental._shift_value, incremental._lazy_moved_robot = saved
+        assert made
         same(doc, parse_document("f.tdl", edited))
         calls[how] = count
     assert calls["fast"] * 3 < calls["generic"]
+
+
+def test_moved_robots_are_made_when_first_read_and_never_chain() -> None:
+    """After a line break above them, the robots that moved hold only their name and file until read
+    (then they are what a whole parse makes); moving a robot not read yet moves its origin further."""
+    from tdl_core.model import _LAZY_SLOT, Robot
+
+    def lazy_of(r):
+        try:
+            return _LAZY_SLOT.__get__(r, Robot)
+        except AttributeError:  # (made whole: never lazy)
+            return None
+
+    text = "".join(f"robot r{i}:\n    simpleAction go{i}(a, b):\n        return a\n" for i in range(50))
+    p = IncrementalParser()
+    p.parse("f.tdl", text)
+    for n in range(1, 4):
+        text = text.replace("robot r1:", "\nrobot r1:", 1)
+        doc = p.parse("f.tdl", text)
+        moved = doc.robots[1:]
+        lazies = [lazy_of(r) for r in moved]
+        assert all(lz is not None for lz in lazies)
+        assert all(type(lz[1][0]) is Robot and lazy_of(lz[1][0]) is None for lz in lazies)
+        assert {lz[1][1] for lz in lazies} == {n}  # moved n lines from the robots of the first parse
+    same(doc, parse_document("f.tdl", text))
+    assert all(lazy_of(r) is None for r in doc.robots)  # read: made
 
 
 def test_a_keystroke_shifts_the_block_starts_in_lists_of_ints() -> None:
