@@ -185,12 +185,19 @@ class _DocIndex:
                     out.setdefault(a.name, []).append((r.name, tuple(p.name for p in a.parameters)))
             return out
 
-        was, now = contributions(old[i:len(old) - j]), contributions(new[i:len(new) - j])
+        gone, came = old[i:len(old) - j], new[i:len(new) - j]
+        was, now = contributions(gone), contributions(came)
         names = was.keys() | now.keys()
         changed = {name for name in names if was.get(name) != now.get(name)}
         names |= moved_names
-        self._changes = (before, names, changed)
+        self._changes = (before, names, changed, gone, came)
         return names, changed
+
+    def edited_robots(self, before: "_DocIndex") -> tuple[tuple, tuple]:
+        """(gone, came): the robots of `before` and of this version that `changes_since` compared
+        (those an edit replaced; none that it only moved)."""
+        self.changes_since(before)
+        return self._changes[3], self._changes[4]
 
     def signature(self, name: str) -> tuple:
         """This document's part of an action name's signature (see `_Index.signature`)."""
@@ -360,7 +367,15 @@ class _Index:
             else:
                 impls.pop(name, None)
         capability = previous.capability  # (name, arity) -> robot names: the signatures decide it
-        if changed:
+        edited = [robot_parts[k].edited_robots(previous.robot_parts[k]) for k in replaced]
+        gone = [r for g, _ in edited for r in g]
+        came = [r for _, c in edited for r in c]
+        if changed and len(gone) + len(came) <= 32:
+            # A few robots replaced (a keystroke): each changed name's sets from the previous ones,
+            # with only those robots' names taken out or put in (`go` may have 60k implementations:
+            # no pass over them); a set no edited robot touches stays the same object.
+            capability = _capability_after_edit(capability, changed, gone, came, self.robots_by_name)
+        elif changed:
             capability = dict(capability)
             for name in changed:
                 for _, a in previous.impls.get(name, ()):
@@ -447,6 +462,33 @@ class _Index:
         if graveyard is not None and self._previous is not None:
             graveyard.append(self._previous)
         self._previous = None
+
+
+def _implements(robot: Robot, key: tuple[str, int]) -> bool:
+    name, arity = key
+    return any(a.name == name and a.arity == arity for a in robot.simple_actions)
+
+
+def _capability_after_edit(capability: dict, changed: set[str], gone: list, came: list, by_name: dict) -> dict:
+    """The capability map ((action name, arity) -> names of the robots implementing it) after an edit
+    that replaced the robots `gone` by `came` (every other robot the same, or moved): what the whole
+    build gives. A name leaves a set only when no robot of that name implements it any more
+    (`by_name`: the new version's robots by name)."""
+    out = dict(capability)
+    for name in changed:
+        keys = {(name, a.arity) for r in (*gone, *came) for a in r.simple_actions if a.name == name}
+        for key in keys:
+            have = set(out.get(key, ()))
+            for r in gone:
+                if r.name in have and _implements(r, key) and \
+                        not any(_implements(x, key) for x in by_name.get(r.name, ())):
+                    have.discard(r.name)
+            have.update(r.name for r in came if _implements(r, key))
+            if have:
+                out[key] = have
+            else:
+                out.pop(key, None)
+    return out
 
 
 def _replaced(old: tuple, new: tuple) -> list[int] | None:

@@ -94,10 +94,20 @@ def test_linting_an_edit_gives_what_the_whole_lint_gives(monkeypatch, budgeted):
     assert edits > 50  # the shortcut was taken
 
 
-def test_an_edited_workspace_index_is_a_fresh_one():
-    """_DocIndex.impls and _Index.robots_by_name updated for the robots an edit changed are those a
-    fresh Workspace builds (the same lists, in the same order)."""
+def test_an_edited_workspace_index_is_a_fresh_one(monkeypatch):
+    """_DocIndex.impls, _Index.robots_by_name and the capability sets updated for the robots an edit
+    changed (or moved) are those a fresh Workspace builds (the same lists, in the same order)."""
+    from tdl_core import workspace as W
+
     rnd = random.Random(5)
+    used = {"capability": 0}
+    after_edit = W._capability_after_edit
+
+    def counting(*args):
+        used["capability"] += 1
+        return after_edit(*args)
+
+    monkeypatch.setattr(W, "_capability_after_edit", counting)
 
     def robot() -> str:
         acts = "".join(f"    simpleAction {rnd.choice('abcd')}{rnd.randint(0, 3)}(x{'' if rnd.random() < .5 else ', y'}):\n"
@@ -124,8 +134,10 @@ def test_an_edited_workspace_index_is_a_fresh_one():
             bl = files[f]
             k = rnd.randrange(len(bl))
             op = rnd.random()
-            if op < 0.5:
+            if op < 0.4:
                 bl[k] = bl[k].replace("return x", rnd.choice(["return x + 1", "return x"]), 1)
+            elif op < 0.5:  # a line break: the robots after it move
+                bl[k] = bl[k].replace("\n", "\n\n", 1)
             elif op < 0.8:
                 bl[k] = robot()
             elif op < 0.9:
@@ -137,6 +149,7 @@ def test_an_edited_workspace_index_is_a_fresh_one():
             for g in files:
                 fresh.set_document(g, ws.document(g).text)
             assert view(ws) == view(fresh)
+    assert used["capability"] > 30
 
 
 def test_the_publish_sends_what_pygls_sends():
