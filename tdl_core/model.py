@@ -106,8 +106,19 @@ class SimpleAction(_LazyRanges):
             return len(self.parameters)
 
     @property
+    def parameter_names(self) -> tuple[str, ...]:
+        try:
+            params = _ACTION_PARAMETERS(self)
+        except AttributeError:  # a moved action not made yet: its origin's (moving keeps the names)
+            lazy = _LAZY_SLOT.__get__(self, SimpleAction)
+            if lazy is not None and type(lazy[1][0]) is SimpleAction:
+                return lazy[1][0].parameter_names
+            params = self.parameters
+        return tuple([p.name for p in params])
+
+    @property
     def signature(self) -> str:
-        return f"{self.name}({', '.join(p.name for p in self.parameters)})"
+        return f"{self.name}({', '.join(self.parameter_names)})"
 
 
 _ACTION_PARAMETERS = SimpleAction.__dict__["parameters"].__get__

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import bisect
 from collections import defaultdict
+from itertools import repeat
 from typing import NamedTuple
 from functools import cached_property
 
 from . import checks
 from .diagnostics import Diagnostic, sorted_after_edit, sorted_diagnostics
 from .model import ActionRef, CompositeTask, Document, Robot, SimpleAction, Task
-from .incremental import IncrementalParser, moved_ends, shared_ends  # noqa: F401 (shared_ends: tdl_lsp imports it from here)
+from .incremental import IncrementalParser, _fast_shift, moved_ends, shared_ends  # noqa: F401 (shared_ends: tdl_lsp imports it from here)
 from .parser import normalize_line_breaks, parse_document
 
 
@@ -182,7 +183,7 @@ class _DocIndex:
             out: dict[str, list] = {}
             for r in robots:
                 for a in r.simple_actions:
-                    out.setdefault(a.name, []).append((r.name, tuple(p.name for p in a.parameters)))
+                    out.setdefault(a.name, []).append((r.name, a.parameter_names))
             return out
 
         gone, came = old[i:len(old) - j], new[i:len(new) - j]
@@ -203,7 +204,7 @@ class _DocIndex:
         """This document's part of an action name's signature (see `_Index.signature`)."""
         sig = self._sigs.get(name)
         if sig is None:
-            sig = self._sigs[name] = tuple((r.name, tuple(p.name for p in a.parameters))
+            sig = self._sigs[name] = tuple((r.name, a.parameter_names)
                                            for r, a in self.impls.get(name, ()))
         return sig
 
@@ -214,7 +215,7 @@ SIGNATURE_VERSIONS = 8
 
 def _signature_of(impls) -> tuple:
     """What the reference checks read of an action name's implementations (see `_Index.signature`)."""
-    return tuple((r.name, a.name, tuple(p.name for p in a.parameters)) for r, a in impls)
+    return tuple((r.name, a.name, a.parameter_names) for r, a in impls)
 
 
 class _Index:
@@ -790,13 +791,32 @@ class Workspace:
                 token = object()
             self._used_names = (refs, token)
         fresh, out = {}, []
+        cache = self._unused_cache
+        moved = self._moved_robots()
         for robot in index.robots:
-            hit = self._unused_cache.get(id(robot))
+            hit = cache.get(id(robot))
             if hit is None or hit[0] is not robot or hit[1] is not token:
-                hit = (robot, token, checks.unused_actions(robot, refs))
+                was = moved.get(id(robot))  # a robot an edit above it moved: its old result, moved
+                old = cache.get(id(was[0])) if was is not None else None
+                if old is not None and old[0] is was[0] and old[1] is token:
+                    hit = (robot, token, [_fast_shift(d, was[1]) for d in old[2]] if old[2] else old[2])
+                else:
+                    hit = (robot, token, checks.unused_actions(robot, refs))
             fresh[id(robot)] = hit
             out.extend(hit[2])
         self._unused_cache = fresh
+        return out
+
+    def _moved_robots(self) -> dict[int, tuple]:
+        """id(robot) -> (the robot of the previous version it is, moved; by how many lines), for the
+        robots the last edits only moved (incremental.Moved)."""
+        out: dict[int, tuple] = {}
+        if self._parser is None:
+            return out
+        for moved, _ in self._parser.moves.values():
+            if moved.dl and moved.j:
+                j, dl = moved.j, moved.dl
+                out.update(zip(map(id, moved.new[len(moved.new) - j:]), zip(moved.old[len(moved.old) - j:], repeat(dl))))
         return out
 
     @cached_property

@@ -613,7 +613,7 @@ def lint_document(doc: Document | None, moved=None) -> list[Diagnostic]:
             if kind not in known:
                 known[kind] = known_names(robot, kind)
             key = (kind, block.text, known[kind], action.name if action is not None else None,
-                   tuple(p.name for p in action.parameters) if action is not None else ())
+                   action.parameter_names if action is not None else ())
             entry = blocks.get(key) or old_blocks.get(key)
             if entry is None:
                 if deadline is not None and linted and time.monotonic() > deadline:
@@ -701,7 +701,7 @@ def _lint_edit(doc: Document, cached: _Linted, moved=None) -> list[Diagnostic] |
             if kind not in known:
                 known[kind] = known_names(robot, kind)
             key = (kind, block.text, known[kind], action.name if action is not None else None,
-                   tuple(p.name for p in action.parameters) if action is not None else ())
+                   action.parameter_names if action is not None else ())
             entry = blocks.get(key)
             if entry is None:
                 entry = blocks[key] = (block.first_line, lint_block(doc.file, robot, block, action))

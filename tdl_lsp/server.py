@@ -57,8 +57,10 @@ FULL_GC_EDITS = 10_000
 # The next round of a large document's Python warnings (python_code.LINT_BUDGET_S) after a publish.
 LINT_AGAIN_S = 0.05
 # `settle` freezes without collecting when more objects than this were made since the last freeze
-# (a parse of a large document; a keystroke's publish makes a few thousand).
-SETTLE_COLLECT_MAX = 500_000
+# (a parse of a large document, or the moved robots of an Enter in one: ~150k, long-lived, whose
+# collection took 100-240 ms that the next keystroke waited for; a keystroke's publish makes a few
+# thousand).
+SETTLE_COLLECT_MAX = 100_000
 
 
 def young_objects() -> int:
