@@ -289,14 +289,18 @@ class IncrementalParser:
         self.member_parses = 0
         # file -> (robots, diagnostics): what its last parse moved (`Moved`), until `forget_moves`
         self.moves: dict[str, tuple[Moved, Moved]] = {}
+        self._replaced: list = []  # moves a newer parse replaced, until forget_moves
 
     def forget_moves(self) -> None:
         """Drop the previous versions the move descriptors hold (called once their consumers have
         run: the old objects are freed then, not on the next keystroke's path)."""
         self.moves.clear()
+        self._replaced.clear()
 
     def parse(self, file: str, text: str) -> Document:
-        self.moves.pop(file, None)
+        gone = self.moves.pop(file, None)
+        if gone is not None and len(self._replaced) < 4:  # (freed by forget_moves, off the keystroke's path)
+            self._replaced.append(gone)
         last = self._last.get(file)
         starts = None
         if last is not None:
@@ -663,13 +667,19 @@ def _lazy_moved_robot(robot: Robot, dl: int) -> Robot:
         lazy = None
         make = _moved_action_fields
         _R_ACTIONS(out, tuple([_lazy_action(make, a, dl) for a in robot.simple_actions]))
-    else:  # a robot moved before: its simple actions are moves too (made or not)
-        _R_ACTIONS(out, tuple([_lazy_moved_action(a, dl) for a in robot.simple_actions]))
-    if lazy is not None and lazy[0] is _moved_robot_fields:
-        origin, d0 = lazy[1]
-        _LAZY_SET(out, (_moved_robot_fields, (origin, d0 + dl)))
     else:
-        _LAZY_SET(out, (_moved_robot_fields, _origin(robot, Robot, _moved_robot_fields, dl)))
+        if lazy is not None and lazy[0] is _moved_robot_fields:
+            # A move not read yet: so much moved from its origin, whose simple actions these are
+            # moves of too (moved by as much: made from those directly, with no look at each one).
+            origin, d0 = lazy[1]
+            total = d0 + dl
+            make = _moved_action_fields
+            _R_ACTIONS(out, tuple([_lazy_action(make, a, total) for a in origin.simple_actions]))
+            _LAZY_SET(out, (_moved_robot_fields, (origin, total)))
+            return out
+        # a move that was read: its simple actions are moves too (each made or not)
+        _R_ACTIONS(out, tuple([_lazy_moved_action(a, dl) for a in robot.simple_actions]))
+    _LAZY_SET(out, (_moved_robot_fields, _origin(robot, Robot, _moved_robot_fields, dl)))
     return out
 
 

@@ -118,6 +118,7 @@ class TdlServer(LanguageServer):
 
     def idle_gc(self) -> None:
         self._idle = None
+        self.state.forget_moves()  # the previous versions the last edits' moves held (~30 ms for 5 MB)
         if not self._warmed and self.state.ws.robots():  # idle, and robots with code to complete in
             self._warmed = True  # load jedi (about a second) off the request path, once
             threading.Thread(target=self._warm_up, args=(asyncio.get_event_loop(),), name="tdl-python-warm-up",
@@ -178,7 +179,6 @@ class TdlServer(LanguageServer):
                     gc.enable()
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
-        self.state.forget_moves()
         self.settle()
         self._lint_again()
 
