@@ -299,7 +299,7 @@ class IncrementalParser:
 
     def parse(self, file: str, text: str) -> Document:
         gone = self.moves.pop(file, None)
-        if gone is not None and len(self._replaced) < 4:  # (freed by forget_moves, off the keystroke's path)
+        if gone is not None and not self._replaced:  # (freed by forget_moves, off the keystroke's path)
             self._replaced.append(gone)
         last = self._last.get(file)
         starts = None

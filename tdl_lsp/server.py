@@ -118,7 +118,6 @@ class TdlServer(LanguageServer):
 
     def idle_gc(self) -> None:
         self._idle = None
-        self.state.forget_moves()  # the previous versions the last edits' moves held (~30 ms for 5 MB)
         if not self._warmed and self.state.ws.robots():  # idle, and robots with code to complete in
             self._warmed = True  # load jedi (about a second) off the request path, once
             threading.Thread(target=self._warm_up, args=(asyncio.get_event_loop(),), name="tdl-python-warm-up",
@@ -179,6 +178,10 @@ class TdlServer(LanguageServer):
                     gc.enable()
         except Exception:  # noqa: BLE001 - a failing publish must not take the server down
             log.exception("publishing diagnostics failed")
+        # The previous versions the edits' moves held are freed now, the diagnostics sent (~30 ms
+        # for 5 MB valid; kept until the server is idle, a burst of Enters in the errors document
+        # held 1.4 GB).
+        self.state.forget_moves()
         self.settle()
         self._lint_again()
 
