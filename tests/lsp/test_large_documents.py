@@ -50,7 +50,9 @@ def _robot(rnd: random.Random, i: int) -> str:
 def _edit(rnd: random.Random, blocks: list[str]) -> None:
     k = rnd.randrange(len(blocks))
     op = rnd.random()
-    if op < 0.6:
+    if op < 0.15:  # a line break: the robots after it move
+        blocks[k] = blocks[k].replace("\n", "\n\n", 1)
+    elif op < 0.6:
         blocks[k] = blocks[k].replace("return", rnd.choice(["return", "return zz +", "import sys;return"]), 1)
     elif op < 0.8:
         blocks[k] = _robot(rnd, rnd.randint(0, 99))
@@ -69,7 +71,7 @@ def test_linting_an_edit_gives_what_the_whole_lint_gives(monkeypatch, budgeted):
         monkeypatch.setattr(python_code, "LINT_BUDGET_S", 0.0)  # one block per call
     rnd = random.Random(3)
     uri = "file:///t.tdl"
-    edits = 0
+    edits = moves = 0
     for _ in range(20):
         blocks = [_robot(rnd, i) for i in range(rnd.randint(3, 30))]
         parser = IncrementalParser()
@@ -82,8 +84,10 @@ def test_linting_an_edit_gives_what_the_whole_lint_gives(monkeypatch, budgeted):
                     python_code.lint_more(doc)
             _edit(rnd, blocks)
             doc = parser.parse(uri, "".join(blocks))
-            got = python_code.lint_document(doc)
+            moved = parser.moves.get(uri)
+            got = python_code.lint_document(doc, moved[0] if moved else None)
             edits += python_code._LINTED[uri].edits > 0
+            moves += moved is not None and python_code._LINTED[uri].edits > 0
         while python_code.lint_pending([uri]):
             got = python_code.lint_document(doc)
         python_code._LINTED.clear()
@@ -91,7 +95,7 @@ def test_linting_an_edit_gives_what_the_whole_lint_gives(monkeypatch, budgeted):
         assert got == python_code.lint_document(doc)
         if budgeted:
             monkeypatch.setattr(python_code, "LINT_BUDGETED_BLOCKS", 5)
-    assert edits > 50  # the shortcut was taken
+    assert edits > 50 and moves > 10  # the shortcut was taken, with robots moved too
 
 
 def test_an_edited_workspace_index_is_a_fresh_one(monkeypatch):
