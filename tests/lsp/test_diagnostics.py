@@ -411,3 +411,14 @@ async def test_a_bad_limit_option_is_reported_and_the_default_kept(start_session
     assert any("maxDiagnostics" in m.message for m in s.client.messages)
     s.open("robots/broken.tdl", MANY_ERRORS)
     assert len(await s.diagnostics("robots/broken.tdl", version=1)) == 16
+
+
+def test_the_vs_code_setting_defaults_to_the_servers_limit():
+    import json
+    from pathlib import Path
+
+    from tdl_lsp.state import MAX_DIAGNOSTICS
+
+    pkg = json.loads((Path(__file__).resolve().parents[2] / "editors" / "vscode" / "package.json").read_text())
+    prop = pkg["contributes"]["configuration"]["properties"]["tdl.server.maxDiagnostics"]
+    assert prop["default"] == MAX_DIAGNOSTICS and prop["minimum"] == 0

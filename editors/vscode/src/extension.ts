@@ -55,6 +55,8 @@ async function startClient(context: vscode.ExtensionContext): Promise<void> {
     synchronize: {
       fileEvents: tdlFileWatcher,
     },
+    // What tdl-lsp reads at initialize (tdl_lsp.server.initialize).
+    initializationOptions: { maxDiagnostics: config.get<number>('server.maxDiagnostics', 1000) },
     outputChannel,
   };
   // The id 'tdl' makes the client read the `tdl.trace.server` setting.

@@ -24,6 +24,8 @@ test('language, grammar and configuration contributions', () => {
   assert.equal(props['tdl.server.path'].default, 'tdl-lsp');
   assert.equal(props['tdl.path'].default, '');  // the tasks' tdl: next to the server, else PATH
   assert.equal(props['tdl.server.args'].type, 'array');
+  assert.equal(props['tdl.server.maxDiagnostics'].default, 1000);  // tdl_lsp.state.MAX_DIAGNOSTICS
+  assert.equal(props['tdl.server.maxDiagnostics'].minimum, 0);
   assert.deepEqual(props['tdl.trace.server'].enum, ['off', 'messages', 'verbose']);
   assert.ok(pkg.activationEvents.includes('onLanguage:tdl'));
   assert.equal(pkg.main, './out/extension.js');
