@@ -116,3 +116,25 @@ async def test_quick_fix_for_an_after_that_names_no_id(session):
     (uri, edits), = actions[0].edit.changes.items()
     fixed = apply_edits(session.text(ENT), list(edits))
     assert fixed == session.path(ENT).read_text()  # back to the original, quotes and all
+
+
+async def test_a_line_break_above_many_robots_moves_their_diagnostics_symbols_and_hovers(session):
+    """After an Enter above them, the robots that moved are made lazily (tdl_core.incremental): every
+    feature that reads them sees them at their new lines."""
+    rel = "robots/many.tdl"
+    text = "".join(f"robot many{i}:\n    simpleAction act{i}(x):\n        return x\n" for i in range(40))
+    session.open(rel, text)
+    before = await session.diagnostics(rel, version=1)
+    assert len(before) == 40 and {d.code for d in before} == {"TDL301"}  # used by no task
+    end = session.pos(rel, "robot many0:", len("robot many0:"))
+    v = session.edit(rel, lsp.Range(start=end, end=end), "\n")
+    after = await session.diagnostics(rel, version=v)
+    assert [(d.code, d.message, d.range.start.line - (d.range.start.line > 0)) for d in after] == \
+        [(d.code, d.message, d.range.start.line) for d in before]
+    symbols = await session.client.text_document_document_symbol_async(
+        lsp.DocumentSymbolParams(text_document=session.doc(rel)))
+    assert [(s.name, s.range.start.line) for s in symbols] == [(f"many{i}", 3 * i + (i > 0)) for i in range(40)]
+    hover = await session.client.text_document_hover_async(lsp.HoverParams(
+        text_document=session.doc(rel), position=session.pos(rel, "act25", 1)))
+    assert hover is not None and "act25" in str(hover.contents)
+    assert hover.range is None or hover.range.start.line == 3 * 25 + 2
