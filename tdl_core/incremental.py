@@ -492,8 +492,14 @@ class IncrementalParser:
 
 
 def _shifted(entry: _Entry, dl: int) -> _Entry:
-    return _Entry(entry.line + dl, tuple([_lazy_moved_robot(r, dl) for r in entry.robots]),
-                  _fast_shift(entry.composites, dl), tuple([_fast_shift(d, dl) for d in entry.diagnostics]))
+    robots, composites, diags = entry.robots, entry.composites, entry.diagnostics
+    # (a block is mostly one robot with a diagnostic or none: no comprehension for those)
+    return _Entry(entry.line + dl,
+                  (_lazy_moved_robot(robots[0], dl),) if len(robots) == 1 else
+                  tuple([_lazy_moved_robot(r, dl) for r in robots]),
+                  _fast_shift(composites, dl) if composites else composites,
+                  () if not diags else (_SHIFT_DIAGNOSTIC(diags[0], dl),) if len(diags) == 1 else
+                  tuple([_fast_shift(d, dl) for d in diags]))
 
 
 def _shift_diag(d: Diagnostic, dl: int) -> Diagnostic:
@@ -610,6 +616,7 @@ def _shifters() -> dict:
 
 
 _SHIFTERS = _shifters()
+_SHIFT_DIAGNOSTIC = _SHIFTERS[Diagnostic]
 
 
 # Moved robots are made lazily: a line break typed near the top of a 5 MB document moves 7k robots

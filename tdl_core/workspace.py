@@ -362,7 +362,11 @@ class _Index:
                                 {n for n in candidates if n in name_parts and n not in previous.name_parts})
         impls = dict(previous.impls)
         for name in names:
-            found = [x for j in name_parts.get(name, ()) for x in robot_parts[j].impls[name]]
+            js = name_parts.get(name, ())
+            if len(js) == 1:  # one document implements it: its list (never changed once made)
+                found = robot_parts[js[0]].impls[name]
+            else:
+                found = [x for j in js for x in robot_parts[j].impls[name]]
             if found:
                 impls[name] = found
             else:
