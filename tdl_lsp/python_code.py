@@ -658,7 +658,7 @@ def _lint_edit(doc: Document, cached: _Linted, moved=None) -> list[Diagnostic] |
         return None
     i, j, dl = moved_ends(moved, old, new)
     gone, came = old[i:len(old) - j], new[i:len(new) - j]
-    if len(gone) > 16 or len(came) > 16 or (dl and cached.pending):
+    if len(gone) > 16 or len(came) > 16:
         return None
     robots, blocks, partial = cached.robots, cached.blocks, cached.partial
 
@@ -684,10 +684,16 @@ def _lint_edit(doc: Document, cached: _Linted, moved=None) -> list[Diagnostic] |
     if dl:  # the robots at the end moved (their blocks' texts are the same): so do their warnings
         for r, moved_robot in zip(old[len(old) - j:], new[len(new) - j:]):
             hit = robots.pop(id(r), None)
-            if hit is None or hit[0] is not r:
-                _LINTED.pop(doc.file, None)  # (not linted whole: cannot happen when not pending)
+            if hit is not None and hit[0] is r:
+                robots[id(moved_robot)] = (moved_robot, _shift_lines(hit[1], dl) if hit[1] else hit[1], hit[2])
+                continue
+            part = partial.pop(id(r), None)
+            if part is not None and part[0] is r:  # linted in part by the lint still pending
+                partial[id(moved_robot)] = (moved_robot, _shift_lines(part[1], dl) if part[1] else part[1])
+            elif not cached.pending:
+                _LINTED.pop(doc.file, None)  # (not linted: cannot happen when the lint is complete)
                 return None
-            robots[id(moved_robot)] = (moved_robot, _shift_lines(hit[1], dl) if hit[1] else hit[1], hit[2])
+            # else: not reached yet by the lint still pending (none of `out` is its)
     mid: list[Diagnostic] = []
     for r in gone:
         robots.pop(id(r), None)
@@ -713,7 +719,14 @@ def _lint_edit(doc: Document, cached: _Linted, moved=None) -> list[Diagnostic] |
         robots[id(robot)] = (robot, mine, keys)
         mid.extend(mine)
     if dl:
-        out = cached.out[:a] + mid + [d for r in new[len(new) - j:] for d in robots[id(r)][1]]
+        def warnings_of(r: Robot) -> list[Diagnostic]:  # (what `count` counts of the robot)
+            for known in (robots, partial):
+                hit = known.get(id(r))
+                if hit is not None and hit[0] is r:
+                    return hit[1]
+            return ()
+
+        out = cached.out[:a] + mid + [d for r in new[len(new) - j:] for d in warnings_of(r)]
     else:
         out = cached.out[:a] + mid + cached.out[b:]
     resume = (0, 0)

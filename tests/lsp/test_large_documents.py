@@ -71,7 +71,7 @@ def test_linting_an_edit_gives_what_the_whole_lint_gives(monkeypatch, budgeted):
         monkeypatch.setattr(python_code, "LINT_BUDGET_S", 0.0)  # one block per call
     rnd = random.Random(3)
     uri = "file:///t.tdl"
-    edits = moves = 0
+    edits = moves = pending_moves = 0
     for _ in range(20):
         blocks = [_robot(rnd, i) for i in range(rnd.randint(3, 30))]
         parser = IncrementalParser()
@@ -85,9 +85,11 @@ def test_linting_an_edit_gives_what_the_whole_lint_gives(monkeypatch, budgeted):
             _edit(rnd, blocks)
             doc = parser.parse(uri, "".join(blocks))
             moved = parser.moves.get(uri)
+            was_pending = python_code.lint_pending([uri])
             got = python_code.lint_document(doc, moved[0] if moved else None)
             edits += python_code._LINTED[uri].edits > 0
             moves += moved is not None and python_code._LINTED[uri].edits > 0
+            pending_moves += moved is not None and was_pending and python_code._LINTED[uri].edits > 0
         while python_code.lint_pending([uri]):
             got = python_code.lint_document(doc)
         python_code._LINTED.clear()
@@ -96,6 +98,7 @@ def test_linting_an_edit_gives_what_the_whole_lint_gives(monkeypatch, budgeted):
         if budgeted:
             monkeypatch.setattr(python_code, "LINT_BUDGETED_BLOCKS", 5)
     assert edits > 50 and moves > 10  # the shortcut was taken, with robots moved too
+    assert pending_moves > 3 if budgeted else pending_moves == 0  # (moved while a lint was still pending)
 
 
 def test_an_edited_workspace_index_is_a_fresh_one(monkeypatch):
