@@ -72,8 +72,12 @@ def check(fraction: float) -> None:
                 path.write_text(text, encoding="utf-8")
                 lines = text.count("\n")
                 wall, cpu, rss_kb, rc = run_check(path)
-                rows.append(lines / max(cpu - startup, 1e-3))
-                ratio = f"{rows[1] / rows[0]:.2f}" if len(rows) == 2 else ""
+                # (lines per CPU second past the start-up; none when the run is hardly longer than the
+                # start-up itself: the difference of two close figures is noise, not a throughput)
+                rows.append(lines / (cpu - startup) if cpu - startup >= 0.1 else None)
+                ratio = ""
+                if len(rows) == 2:
+                    ratio = f"{rows[1] / rows[0]:.2f}" if None not in rows else "n/a (baseline within 0.1 s of start-up)"
                 print(f"  {label if len(rows) == 1 else name:<32} {len(text) / 1e6:5.1f} {lines:>8} {wall:7.2f} "
                       f"{lines / wall:>9,.0f} {cpu:7.2f} {lines / cpu:>11,.0f} {rss_kb // 1024:>6} MB  {ratio}"
                       + ("" if rc in (0, 1) else f"  exit {rc}"))
