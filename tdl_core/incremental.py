@@ -220,11 +220,11 @@ class Moved(NamedTuple):
     dl: int
 
 
-def moved_ends(moved: "Moved | None", old, new) -> tuple[int, int, int]:
+def moved_ends(moved: "Moved | None", old, new, shared: tuple[int, int] | None = None) -> tuple[int, int, int]:
     """(i, j, dl): the first i elements of `old` and `new` are the same objects; the last j are the
     same objects (dl 0), or, when `moved` describes these two tuples, old's last j moved by dl lines.
-    (i and j never overlap.)"""
-    i, j = shared_ends(old, new)
+    (i and j never overlap.) `shared`: `shared_ends(old, new)` when the caller has it already."""
+    i, j = shared_ends(old, new) if shared is None else shared
     if moved is not None and moved.old is old and moved.new is new and moved.j > j and moved.dl:
         return i, min(moved.j, len(old) - i, len(new) - i), moved.dl
     return i, j, 0
@@ -672,16 +672,14 @@ def _lazy_moved_robot(robot: Robot, dl: int) -> Robot:
         lazy = _LAZY_GET(robot, Robot)
     except AttributeError:  # a robot as parsed: so are its simple actions (never lazy)
         lazy = None
-        make = _moved_action_fields
-        _R_ACTIONS(out, tuple([_lazy_action(make, a, dl) for a in robot.simple_actions]))
+        _R_ACTIONS(out, tuple([_lazy_action(_moved_action_fields, a, dl) for a in robot.simple_actions]))
     else:
         if lazy is not None and lazy[0] is _moved_robot_fields:
             # A move not read yet: so much moved from its origin, whose simple actions these are
             # moves of too (moved by as much: made from those directly, with no look at each one).
             origin, d0 = lazy[1]
             total = d0 + dl
-            make = _moved_action_fields
-            _R_ACTIONS(out, tuple([_lazy_action(make, a, total) for a in origin.simple_actions]))
+            _R_ACTIONS(out, tuple([_lazy_action(_moved_action_fields, a, total) for a in origin.simple_actions]))
             _LAZY_SET(out, (_moved_robot_fields, (origin, total)))
             return out
         # a move that was read: its simple actions are moves too (each made or not)
@@ -691,7 +689,7 @@ def _lazy_moved_robot(robot: Robot, dl: int) -> Robot:
 
 
 def _lazy_action(make, action: SimpleAction, dl: int) -> SimpleAction:
-    """A lazy move of an action that is no move itself."""
+    """A lazy move of `action`, which is no lazy move itself (its fields are made by make(action, dl))."""
     out = _onew(SimpleAction)
     _A_NAME(out, action.name)
     _A_ROBOT(out, action.robot)
@@ -700,9 +698,5 @@ def _lazy_action(make, action: SimpleAction, dl: int) -> SimpleAction:
 
 
 def _lazy_moved_action(action: SimpleAction, dl: int) -> SimpleAction:
-    """`_fast_shift(action, dl)`, made when first read."""
-    out = _onew(SimpleAction)
-    _A_NAME(out, action.name)
-    _A_ROBOT(out, action.robot)
-    _LAZY_SET(out, (_moved_action_fields, _origin(action, SimpleAction, _moved_action_fields, dl)))
-    return out
+    """`_fast_shift(action, dl)`, made when first read (from its origin, if it is a move itself)."""
+    return _lazy_action(_moved_action_fields, *_origin(action, SimpleAction, _moved_action_fields, dl))

@@ -83,7 +83,7 @@ class PublishedTopic:
 @dataclass(frozen=True, slots=True)
 class SimpleAction(_LazyRanges):
     """A simple action of a robot. One that an edit above it moved may be made with only its name
-    and robot set, the rest made (moved) when first read (`incremental._lazy_moved`)."""
+    and robot set, the rest made (moved) when first read (`incremental._lazy_action`)."""
 
     name: str
     parameters: tuple[Parameter, ...]
@@ -95,26 +95,24 @@ class SimpleAction(_LazyRanges):
 
     _LAZY = ("parameters", "code", "range", "name_range", "header_range")
 
-    @property
-    def arity(self) -> int:
+    def _parameters(self) -> tuple[Parameter, ...]:
+        """`parameters`, without making a moved action not read yet: its origin's (a move keeps the
+        parameters' names and count, only their lines differ)."""
         try:
-            return len(_ACTION_PARAMETERS(self))
-        except AttributeError:  # a moved action not made yet: its origin's (moving keeps the count)
+            return _ACTION_PARAMETERS(self)
+        except AttributeError:
             lazy = _LAZY_SLOT.__get__(self, SimpleAction)
             if lazy is not None and type(lazy[1][0]) is SimpleAction:
-                return lazy[1][0].arity
-            return len(self.parameters)
+                return lazy[1][0]._parameters()
+            return self.parameters
+
+    @property
+    def arity(self) -> int:
+        return len(self._parameters())
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
-        try:
-            params = _ACTION_PARAMETERS(self)
-        except AttributeError:  # a moved action not made yet: its origin's (moving keeps the names)
-            lazy = _LAZY_SLOT.__get__(self, SimpleAction)
-            if lazy is not None and type(lazy[1][0]) is SimpleAction:
-                return lazy[1][0].parameter_names
-            params = self.parameters
-        return tuple([p.name for p in params])
+        return tuple([p.name for p in self._parameters()])
 
     @property
     def signature(self) -> str:
@@ -152,7 +150,7 @@ class RosNode:
 @dataclass(frozen=True, slots=True)
 class Robot(_LazyRanges):
     """A robot. One that an edit above it moved may be made with only its name and file set, the rest
-    made (moved, its simple actions lazily in turn) when first read (`incremental._lazy_moved`)."""
+    made (moved, its simple actions lazily in turn) when first read (`incremental._lazy_moved_robot`)."""
 
     name: str
     file: str

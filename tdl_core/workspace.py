@@ -45,7 +45,7 @@ class _DocIndex:
         self.file = doc.file
         self._moved = moved  # (incremental.Moved of the robots: see changes_since)
         self._sigs: dict[str, tuple] = {}
-        self._changes: tuple | None = None  # (before, names, changed) of changes_since
+        self._changes: tuple | None = None  # (before, names, changed, gone, came) of changes_since
         self.robots = doc.robots
         self.composites = doc.composite_tasks
         # (previous, i, j): the first i and last j robots are those of `previous` (see `_edit_of`)
@@ -173,7 +173,7 @@ class _DocIndex:
         i, j = self._edit_of(before)
         # The robots at the end that an edit above them only moved (incremental.moved_ends) implement
         # what they did: their names are touched (their entries hold new objects), none changed.
-        _, k, dl = moved_ends(self._moved, old, new)
+        _, k, dl = moved_ends(self._moved, old, new, (i, j))
         moved_names = set()
         if dl and k > j:
             moved_names = {a.name for r in old[len(old) - k:len(old) - j] for a in r.simple_actions}

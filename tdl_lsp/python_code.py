@@ -33,7 +33,7 @@ from lsprotocol import types as lsp
 from tdl_core import CodeBlock, Diagnostic, Document, Range, Robot, Severity
 from tdl_core.checks import python_syntax_error
 from tdl_core.text import Position
-from tdl_core.workspace import moved_ends, shared_ends
+from tdl_core.workspace import moved_ends
 
 from .state import ServerState, path_to_uri
 
@@ -662,15 +662,20 @@ def _lint_edit(doc: Document, cached: _Linted, moved=None) -> list[Diagnostic] |
         return None
     robots, blocks, partial = cached.robots, cached.blocks, cached.partial
 
+    def warnings_of(r: Robot) -> list[Diagnostic] | None:  # the robot's part of `out`, linted whole or in part
+        for known in (robots, partial):
+            hit = known.get(id(r))
+            if hit is not None and hit[0] is r:
+                return hit[1]
+        return None
+
     def count(r: Robot) -> int:  # how many of `out` are the robot's
-        hit = robots.get(id(r))
-        if hit is None or hit[0] is not r:
-            hit = partial.get(id(r))
-            if hit is None or hit[0] is not r:
-                if cached.pending:
-                    return 0  # not reached yet by the lint still pending: none of `out`
-                raise KeyError(id(r))
-        return len(hit[1])
+        mine = warnings_of(r)
+        if mine is None:
+            if cached.pending:
+                return 0  # not reached yet by the lint still pending: none of `out`
+            raise KeyError(id(r))
+        return len(mine)
 
     try:
         if i <= j:
@@ -718,15 +723,8 @@ def _lint_edit(doc: Document, cached: _Linted, moved=None) -> list[Diagnostic] |
             mine.extend(diags)
         robots[id(robot)] = (robot, mine, keys)
         mid.extend(mine)
-    if dl:
-        def warnings_of(r: Robot) -> list[Diagnostic]:  # (what `count` counts of the robot)
-            for known in (robots, partial):
-                hit = known.get(id(r))
-                if hit is not None and hit[0] is r:
-                    return hit[1]
-            return ()
-
-        out = cached.out[:a] + mid + [d for r in new[len(new) - j:] for d in warnings_of(r)]
+    if dl:  # (the moved robots' parts, as `count` counts them)
+        out = cached.out[:a] + mid + [d for r in new[len(new) - j:] for d in warnings_of(r) or ()]
     else:
         out = cached.out[:a] + mid + cached.out[b:]
     resume = (0, 0)

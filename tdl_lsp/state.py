@@ -409,10 +409,12 @@ class ServerState:
             log.exception("the checks of %s failed", uri)
             self.internal_errors["*"] = f"{type(e).__name__}: {e}"
             diags = self.shown(uri, self.ws.document_diagnostics(uri))
+        return self._with_internal_error(uri, diags)
+
+    def _with_internal_error(self, uri: str, diags: list[Diagnostic]) -> list[Diagnostic]:
+        """`diags`, plus the diagnostic that names an internal error met while checking the file."""
         error = self.internal_errors.get(uri) or self.internal_errors.get("*")
-        if error:
-            diags = diags + [internal_error_diagnostic(uri, error)]
-        return diags
+        return diags + [internal_error_diagnostic(uri, error)] if error else diags
 
     def diagnostics_for(self, uri: str) -> list[lsp.Diagnostic]:
         lines = self.lines(uri)
@@ -478,10 +480,7 @@ class ServerState:
         out = {}
         all_diags = self._all_diagnostics()
         for uri, diags in all_diags.items():
-            diags = self.shown(uri, self.file_diagnostics(uri, diags))
-            error = self.internal_errors.get(uri) or self.internal_errors.get("*")
-            if error:
-                diags = diags + [internal_error_diagnostic(uri, error)]
+            diags = self._with_internal_error(uri, self.shown(uri, self.file_diagnostics(uri, diags)))
             last = self.published.get(uri)  # (the diagnostics, their comparison key) last published
             if last is not None:
                 # A keystroke keeps most diagnostic objects, at both ends: their key entries are the last ones.
