@@ -16,7 +16,7 @@ from .diagnostics import Diagnostic, Related, Severity, diag
 from .model import CodeBlock, CompositeTask, Document
 from .incremental import shared_ends
 from .parser import without_collection
-from .text import TAB_WIDTH, Position, Range
+from .text import TAB_WIDTH, Position, Range, real_line
 
 if TYPE_CHECKING:
     from .workspace import Workspace
@@ -386,6 +386,18 @@ def _split_lines(text: str) -> list[str]:
     return text.split("\n")
 
 
+class _Shifted:
+    """A text's lines indexed by model line, for lines of one block (text line = model line + shift)."""
+
+    __slots__ = ("lines", "shift")
+
+    def __init__(self, lines: list[str], shift: int) -> None:
+        self.lines, self.shift = lines, shift
+
+    def __getitem__(self, n: int) -> str:
+        return self.lines[n + self.shift]
+
+
 def _second_setup(doc: Document, robot) -> list[Diagnostic]:
     """TDL101 for a second `setup:` of a robot: the model keeps one, so the other would be lost."""
     if robot.setup is None:
@@ -393,8 +405,11 @@ def _second_setup(doc: Document, robot) -> list[Diagnostic]:
     code: set[int] = set()  # lines inside code blocks: a `setup:` there is Python's business
     for b in robot.code_blocks():
         code.update(range(b.first_line, b.first_line + len(b.stripped)))
-    lines = _split_lines(doc.text)  # once per document, not once per robot (that was quadratic)
-    headers = [n for n in range(robot.range.start.line, min(robot.range.end.line + 1, len(lines)))
+    text_lines = _split_lines(doc.text)  # once per document, not once per robot (that was quadratic)
+    at = robot.range.start.line
+    shift = real_line(doc.line_map, at) - at  # text line - model line (one robot is one block)
+    lines = _Shifted(text_lines, shift)
+    headers = [n for n in range(at, min(robot.range.end.line + 1, len(text_lines) - shift))
                if n not in code and _SETUP_RE.match(lines[n])]
     out = []
     for n in headers[1:]:
@@ -425,8 +440,11 @@ def explain_indentation(doc: Document, diagnostics: list[Diagnostic]) -> list[Di
     if not errors:
         return diagnostics
     lines = text.split("\n")
+    line_map = doc.line_map  # (model lines: `why` and the diagnostics; the text's: lines)
     why: dict[int, str] = {}
-    for n in sorted(errors):
+    text_line: dict[int, int] = {}
+    for m in sorted(errors):
+        n = text_line[m] = real_line(line_map, m)
         if not 0 < n < len(lines):
             continue
         kind = _indent_kind(lines[n])
@@ -439,7 +457,7 @@ def explain_indentation(doc: Document, diagnostics: list[Diagnostic]) -> list[Di
         other = _indent_kind(above) if above is not None else ""
         if other in ("tab", "space") and other != kind:
             tabs, spaces = ("tabs", "spaces") if kind == "tab" else ("spaces", "tabs")
-            why[n] = (f"this line is indented with {tabs} but the line above it with {spaces}: indent a file "
+            why[m] = (f"this line is indented with {tabs} but the line above it with {spaces}: indent a file "
                       f"with one or the other (a tab counts as {TAB_WIDTH} columns)")
     if not why:
         return diagnostics
@@ -453,7 +471,7 @@ def explain_indentation(doc: Document, diagnostics: list[Diagnostic]) -> list[Di
         out.append(d)
     for n, message in why.items():
         if n not in explained:
-            body = lines[n].rstrip("\r")
+            body = lines[text_line[n]].rstrip("\r")
             lead = len(body) - len(body.lstrip(" \t"))
             out.append(diag("TDL002", message, doc.file, Range(Position(n, lead), Position(n, len(body.rstrip())))))
     return out

@@ -20,7 +20,7 @@ from .diagnostics import Diagnostic, Related, Severity
 from .model import (_LAZY_SLOT, ActionRef, CodeBlock, CompositeTask, Document, Parameter, PublishedTopic, Robot,
                     RosNode, SimpleAction, Task)
 from .parser import parse_document
-from .text import Position, Range
+from .text import LineMap, Position, Range
 
 
 def shared_ends(old, new) -> tuple[int, int]:
@@ -243,10 +243,12 @@ class _Last:
     robots, composites and diags are the entries' concatenated, and rcum/ccum/dcum[b] how many of
     each the blocks before b hold."""
 
-    __slots__ = ("text", "starts", "keys", "entries", "robots", "composites", "diags", "rcum", "ccum", "dcum")
+    __slots__ = ("text", "starts", "keys", "entries", "robots", "composites", "diags", "rcum", "ccum", "dcum",
+                 "labels")
 
-    def __init__(self, text, starts, keys, entries, robots=None, composites=None, diags=None) -> None:
+    def __init__(self, text, starts, keys, entries, robots=None, composites=None, diags=None, labels=None) -> None:
         self.text, self.starts, self.keys, self.entries = text, starts, keys, entries
+        self.labels = labels  # each block's label (text.LineMap), or None: the blocks are at their lines
         self.robots = tuple(r for e in entries for r in e.robots) if robots is None else robots
         self.composites = tuple(c for e in entries for c in e.composites) if composites is None else composites
         self.diags = tuple(d for e in entries for d in e.diagnostics) if diags is None else diags
@@ -275,11 +277,22 @@ def _spliced_cumulative(old: list[int], lo: int, old_hi: int, mid, attr: str) ->
     return out
 
 
+LABEL_ROOM = 4
+"""The lines a labelled block can grow by, when its document is first parsed, before it and the blocks
+after it are placed again (see `_labels_for`)."""
+
+
 class IncrementalParser:
     """Parses documents block by block, caching each file's blocks of its latest version only (so the
-    cache never holds more than the workspace itself)."""
+    cache never holds more than the workspace itself).
 
-    def __init__(self) -> None:
+    `labelled_above`: a document of more top-level blocks than this gets block labels (text.LineMap):
+    its model lines are not its text's, so that a line break leaves the blocks after it as they
+    were, the same objects at the same model lines (only the document's LineMap changes). None: every
+    model line is its text line (what `parse_document` gives)."""
+
+    def __init__(self, labelled_above: int | None = None) -> None:
+        self.labelled_above = labelled_above
         self._last: dict[str, _Last] = {}  # file -> its latest parse, block by block
         # Robot members, parsed alone under their robot's header:
         # (header, member text) -> (Robot part as parsed, line shift, Robot part shifted into place).
@@ -324,27 +337,51 @@ class IncrementalParser:
         missing = sum(1 for _, key in spans if key not in cache)
         if missing > max(2, len(spans) // 5):
             return self._parse_whole(file, text, starts, spans)
+        labels = self._labels(starts)
         robots, composites, diags, entries = [], [], [], []
         old_members = self._members.get(file)
         new_members: dict[tuple[str, str], tuple[Robot, int, Robot]] = {}
         self._members[file] = new_members
-        for line, key in spans:
+        for b, (line, key) in enumerate(spans):
             entry = cache.get(key) or fresh.get(key)
             if entry is None:
                 self.misses += 1
                 entry = self._parse_block(file, key, old_members, new_members)
             else:
                 self.hits += 1
-            if entry.line != line:
-                entry = _shifted(entry, line - entry.line)
+            at = line if labels is None else labels[b]
+            if entry.line != at:
+                entry = _shifted(entry, at - entry.line)
             fresh[key] = entry
             entries.append(entry)
             robots.extend(entry.robots)
             composites.extend(entry.composites)
             diags.extend(entry.diagnostics)
         robots, composites, diags = tuple(robots), tuple(composites), tuple(diags)
-        self._last[file] = _Last(text, starts, [key for _, key in spans], entries, robots, composites, diags)
-        return Document(file, text, robots, composites, diags)
+        self._last[file] = _Last(text, starts, [key for _, key in spans], entries, robots, composites, diags, labels)
+        return Document(file, text, robots, composites, diags, _line_map(labels, starts))
+
+    def _labels(self, starts: _Starts) -> list[int] | None:
+        """The labels of a document's blocks when it gets them (see the class): LABEL_ROOM lines
+        between one block's start and the next one's more than in the text. None: not labelled."""
+        if self.labelled_above is None or len(starts) <= self.labelled_above:
+            return None
+        return [line + b * LABEL_ROOM for b, line in enumerate(starts.lines)]
+
+    def _window_labels(self, text: str, starts: _Starts, last: _Last, lo: int, new_hi: int, old_hi: int):
+        """(labels, w) for `_parse_edit`'s blocks new [lo, new_hi + w), which replace old [lo, old_hi
+        + w): w = 0 when the room between old labels lo and old_hi holds the edited blocks; else the w
+        blocks after them are placed again too (moved within the room they and the edited ones have
+        together), w doubled until that is room enough (the last block's room is unbounded)."""
+        n_old, offsets, w = len(last.starts), starts.offsets, 0
+        while True:
+            end = new_hi + w
+            counts = [text.count("\n", offsets[b], offsets[b + 1] if b + 1 < len(offsets) else len(text))
+                      for b in range(lo, end)]
+            labels = _labels_for(last.labels, lo, old_hi + w, counts)
+            if labels is not None:
+                return labels, w
+            w = min(max(1, 2 * w), n_old - old_hi)
 
     def _parse_block(self, file: str, key: str, old_members, new_members) -> _Entry:
         # The first parse of a file reads each robot whole (one parse is cheapest); from the
@@ -370,6 +407,15 @@ class IncrementalParser:
         lo, new_hi, old_hi = k - 1, n_new - tail, rest  # the blocks that may differ: new [lo, new_hi), old [lo, old_hi)
         if new_hi - lo > max(2, n_new // 5) or old_hi < lo:
             return None
+        labels = None
+        if last.labels is not None:
+            if self.labelled_above is None or n_new <= self.labelled_above // 2:
+                return None  # (it shrank: parsed whole, unlabelled)
+            labels, w = self._window_labels(text, starts, last, lo, new_hi, old_hi)
+            new_hi, old_hi, tail = new_hi + w, old_hi + w, tail - w
+            dl = 0  # the blocks after these keep their labels: the same objects
+        elif self.labelled_above is not None and n_new > 2 * self.labelled_above:
+            return None  # it grew: parsed whole, labelled
         old_keys, old_entries = last.keys, last.entries
         known = {old_keys[b]: old_entries[b] for b in range(lo, old_hi)}
         old_members = self._members.get(file)
@@ -378,6 +424,8 @@ class IncrementalParser:
         mid_keys, mid = [], []
         for b in range(lo, new_hi):
             line, start = starts[b]
+            if labels is not None:
+                line = labels[b - lo]
             end = starts[b + 1][1] if b + 1 < n_new else len(text)
             key = text[start:end]
             entry = known.get(key)
@@ -419,13 +467,21 @@ class IncrementalParser:
         state.rcum = _spliced_cumulative(last.rcum, lo, old_hi, mid, "robots")
         state.ccum = _spliced_cumulative(last.ccum, lo, old_hi, mid, "composites")
         state.dcum = _spliced_cumulative(last.dcum, lo, old_hi, mid, "diagnostics")
+        state.labels = None if labels is None else last.labels[:lo] + labels + last.labels[old_hi:]
         self._last[file] = state
-        return Document(file, text, robots, composites, diags)
+        return Document(file, text, robots, composites, diags, _line_map(state.labels, starts))
 
     def _parse_whole(self, file: str, text: str, starts, spans) -> Document:
-        """Parse the whole text at once (cheapest when most blocks are new) and cache it per block."""
-        doc = parse_document(file, text)
-        lines = [line for line, _ in spans]
+        """Parse the whole text at once (cheapest when most blocks are new) and cache it per block.
+        Labelled, the text parsed has LABEL_ROOM blank lines after each block but the last (so its
+        lines are the labels: a blank line after a block is the block's, as if typed in it)."""
+        labels = self._labels(starts)
+        if labels is None:
+            doc = parse_document(file, text)
+            lines = [line for line, _ in spans]
+        else:
+            doc = parse_document(file, ("\n" * LABEL_ROOM).join([key for _, key in spans]))
+            lines = labels
         per_block = [([], [], []) for _ in spans]
 
         def slot(line: int) -> int:
@@ -437,8 +493,12 @@ class IncrementalParser:
             per_block[slot(c.range.start.line)][1].append(c)
         for d in doc.diagnostics:
             per_block[slot(d.range.start.line)][2].append(d)
-        entries = [_Entry(line, tuple(rs), tuple(cs), tuple(ds)) for (line, _), (rs, cs, ds) in zip(spans, per_block)]
+        entries = [_Entry(line, tuple(rs), tuple(cs), tuple(ds)) for line, (rs, cs, ds) in zip(lines, per_block)]
         self.misses += len(spans)
+        if labels is not None:
+            last = self._last[file] = _Last(text, starts, [key for _, key in spans], entries, doc.robots,
+                                            doc.composite_tasks, labels=labels)
+            return Document(file, text, doc.robots, doc.composite_tasks, last.diags, _line_map(labels, starts))
         self._last[file] = _Last(text, starts, [key for _, key in spans], entries, doc.robots, doc.composite_tasks)
         return doc
 
@@ -491,6 +551,38 @@ class IncrementalParser:
         self._members.pop(file, None)
 
 
+def _line_map(labels: list[int] | None, starts: _Starts) -> LineMap | None:
+    return None if labels is None else LineMap(labels, starts.lines)
+
+
+def _labels_for(old: list[int], lo: int, old_hi: int, lines: list[int]) -> list[int] | None:
+    """Labels for the blocks an edit replaced old[lo:old_hi] with, block i holding lines[i] line
+    breaks: between old[lo] and old[old_hi] (the first block after the edit keeps its label), each
+    block's label at least its line breaks + 1 above the one before (a block's model lines then never
+    reach the next one's). The old labels where they fit (same blocks: the same labels), else the room
+    shared out evenly. None when there is not room enough."""
+    if not lines:
+        return []
+    start = old[lo]
+    if old_hi < len(old):
+        end = old[old_hi]
+    else:
+        end = start + sum(lines) + len(lines) * (LABEL_ROOM + 1)
+    if old_hi - lo == len(lines):
+        same = old[lo:old_hi]
+        if all(a + n < b for a, n, b in zip(same, lines, same[1:] + [end])):
+            return same
+    free = end - start - sum(lines) - len(lines)
+    if free < 0:
+        return None
+    room = free // len(lines)
+    out, at = [], start
+    for n in lines:
+        out.append(at)
+        at += n + 1 + room
+    return out
+
+
 def _shifted(entry: _Entry, dl: int) -> _Entry:
     robots, composites, diags = entry.robots, entry.composites, entry.diagnostics
     # (a block is mostly one robot with a diagnostic or none: no comprehension for those)
@@ -500,6 +592,12 @@ def _shifted(entry: _Entry, dl: int) -> _Entry:
                   _fast_shift(composites, dl) if composites else composites,
                   () if not diags else (_SHIFT_DIAGNOSTIC(diags[0], dl),) if len(diags) == 1 else
                   tuple([_fast_shift(d, dl) for d in diags]))
+
+
+def _shifted_now(entry: _Entry, dl: int) -> _Entry:
+    """`_shifted`, every object made now."""
+    return _Entry(entry.line + dl, _fast_shift(entry.robots, dl), _fast_shift(entry.composites, dl),
+                  _fast_shift(entry.diagnostics, dl))
 
 
 def _shift_diag(d: Diagnostic, dl: int) -> Diagnostic:
@@ -700,3 +798,20 @@ def _lazy_action(make, action: SimpleAction, dl: int) -> SimpleAction:
 def _lazy_moved_action(action: SimpleAction, dl: int) -> SimpleAction:
     """`_fast_shift(action, dl)`, made when first read (from its origin, if it is a move itself)."""
     return _lazy_action(_moved_action_fields, *_origin(action, SimpleAction, _moved_action_fields, dl))
+
+
+def at_text_lines(doc: Document) -> Document:
+    """`doc` with its model at its text's lines: what `parse_document` gives, for a document whose
+    blocks are labelled (Document.line_map); `doc` itself otherwise. Each robot, composite task and
+    diagnostic is one block's, moved by that block's label-to-line difference."""
+    line_map = doc.line_map
+    if line_map is None:
+        return doc
+
+    def moved(obj):
+        at = obj.range.start.line
+        dl = line_map.real(at) - at
+        return obj if dl == 0 else _fast_shift(obj, dl)
+
+    return Document(doc.file, doc.text, tuple(map(moved, doc.robots)), tuple(map(moved, doc.composite_tasks)),
+                    tuple(map(moved, doc.diagnostics)))

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from .diagnostics import Diagnostic
-from .text import Range
+from .text import LineMap, Range
 
 
 class _LazyRanges:
@@ -251,3 +251,6 @@ class Document:
     robots: tuple[Robot, ...] = ()
     composite_tasks: tuple[CompositeTask, ...] = ()
     diagnostics: tuple[Diagnostic, ...] = field(default=(), compare=False)
+    # Where its model lines are in `text`, when the language server's parser labelled its blocks
+    # (text.LineMap); None: every model line is its text line.
+    line_map: LineMap | None = field(default=None, compare=False)

@@ -98,3 +98,56 @@ def indent_width(whitespace: str) -> int:
 
 def leading_whitespace(line: str) -> str:
     return line[: len(line) - len(line.lstrip(" \t\f"))]
+
+
+class LineMap:
+    """Where the lines of a document's model are in its text, when they are not the text's own lines.
+
+    The language server's parser (`incremental.IncrementalParser(labelled_above=...)`) gives each
+    top-level block of a large document a *label*: the line its model positions start at, with room
+    between one block's label and the next. A block keeps its label while it is the same text, so a
+    line break typed above 60k blocks leaves them the same objects, at the same model lines, and only
+    this map changes: model line `labels[b] + k` is text line `lines[b] + k`. Labels grow with the
+    blocks, as the text's lines do, so model positions compare as text positions do (sorting, ranges
+    containing a position). Lines before the first block are their own. A consumer converts at its
+    edge, as it converts columns (`real`/`model`); a Document without a LineMap needs none."""
+
+    __slots__ = ("labels", "lines")
+
+    def __init__(self, labels: list[int], lines: list[int]) -> None:
+        self.labels, self.lines = labels, lines  # block b: model line labels[b] is text line lines[b]
+
+    def real(self, line: int) -> int:
+        """The text line of a model line."""
+        b = bisect.bisect_right(self.labels, line) - 1
+        return line if b < 0 else self.lines[b] + (line - self.labels[b])
+
+    def model(self, line: int) -> int:
+        """The model line of a text line."""
+        b = bisect.bisect_right(self.lines, line) - 1
+        return line if b < 0 else self.labels[b] + (line - self.lines[b])
+
+    def real_position(self, pos: Position) -> Position:
+        return Position(self.real(pos.line), pos.column)
+
+    def model_position(self, pos: Position) -> Position:
+        return Position(self.model(pos.line), pos.column)
+
+    def real_range(self, rng: Range) -> Range:
+        return Range(self.real_position(rng.start), self.real_position(rng.end))
+
+    def model_range(self, rng: Range) -> Range:
+        return Range(self.model_position(rng.start), self.model_position(rng.end))
+
+    def __repr__(self) -> str:
+        return f"LineMap({len(self.labels)} blocks)"
+
+
+def real_line(line_map: "LineMap | None", line: int) -> int:
+    """`line_map.real(line)`, or `line` without a map."""
+    return line if line_map is None else line_map.real(line)
+
+
+def model_line(line_map: "LineMap | None", line: int) -> int:
+    """`line_map.model(line)`, or `line` without a map."""
+    return line if line_map is None else line_map.model(line)

@@ -511,13 +511,16 @@ def _replaced(old: tuple, new: tuple) -> list[int] | None:
 
 
 class Workspace:
-    def __init__(self, incremental: bool = True) -> None:
+    def __init__(self, incremental: bool = True, labelled_above: int | None = None) -> None:
         """`incremental`: keep each document's blocks for the next version of its text (editors); a
-        one-shot reader (tdl check, tdl build) parses each text once and keeps only the model."""
+        one-shot reader (tdl check, tdl build) parses each text once and keeps only the model.
+        `labelled_above`: documents of more blocks than this get labelled blocks (IncrementalParser):
+        their model lines are not their text's (Document.line_map), so only for a consumer that
+        converts (the language server)."""
         self._docs: dict[str, Document] = {}
         self._doc_diags: dict[str, list[Diagnostic]] = {}
         self._version = 0
-        self._parser = IncrementalParser() if incremental else None
+        self._parser = IncrementalParser(labelled_above) if incremental else None
         self._parts: dict[int, tuple[Document, _DocIndex]] = {}
         self._last_index: _Index | None = None
         # Per composite task (by identity): its structure diagnostics, and its reference diagnostics

@@ -13,7 +13,7 @@ from lsprotocol import types as lsp
 
 from tdl_core import ActionRef, CompositeTask, Document, Robot, SimpleAction, Task
 from tdl_core.layout import split_lines
-from tdl_core.text import LineIndex, Position, Range, indent_width, leading_whitespace
+from tdl_core.text import LineIndex, Position, Range, indent_width, leading_whitespace, model_line
 
 from .state import Lines, ServerState
 
@@ -251,7 +251,7 @@ def _sym(lines: Lines, name: str, kind: lsp.SymbolKind, rng: Range, sel: Range, 
 def _keyword_above(lines: Lines, line: int, keyword: str) -> Range | None:
     """The range of `keyword` on the header line of the block starting at `line`, if it is there."""
     n = _header_above(lines, line)
-    text = lines.index.line_text(n)
+    text = lines.line_text(n)
     col = len(text) - len(text.lstrip())
     return Range(Position(n, col), Position(n, col + len(keyword))) if text.lstrip().startswith(keyword) else None
 
@@ -319,7 +319,7 @@ def _header_above(lines: Lines, line: int) -> int:
     neither blank nor a comment (blank and comment lines may sit between a header and its block)."""
     n = line - 1
     while n > 0:
-        t = lines.index.line_text(n).strip()
+        t = lines.line_text(n).strip()
         if t and not t.startswith("#"):
             break
         n -= 1
@@ -335,7 +335,8 @@ def folding_ranges(state: ServerState, uri: str) -> list[lsp.FoldingRange]:
 
     def fold(rng: Range) -> None:
         if rng.end.line > rng.start.line:
-            out.append(lsp.FoldingRange(start_line=rng.start.line, end_line=rng.end.line))
+            out.append(lsp.FoldingRange(start_line=lines.text_position(rng.start).line,
+                                        end_line=lines.text_position(rng.end).line))
 
     def fold_block(first_line: int, end: Position) -> None:
         fold(Range(Position(_header_above(lines, first_line), 0), end))
@@ -417,12 +418,16 @@ def semantic_tokens(state: ServerState, uri: str) -> lsp.SemanticTokens:
                 for rng in a.after_ranges:
                     add(rng, "variable")
     # keywords on structural lines (not inside code blocks)
+    line_map = doc.line_map
     for ln in split_lines(doc.text):
-        if ln.number in code_lines or ln.blank:
+        if ln.blank:
+            continue
+        n = model_line(line_map, ln.number)
+        if n in code_lines:
             continue
         text = doc.text[ln.start:ln.end]
         for m in _KEYWORD_RE.finditer(_structure_only(text)):
-            add(Range(Position(ln.number, m.start()), Position(ln.number, m.end())), "keyword")
+            add(Range(Position(n, m.start()), Position(n, m.end())), "keyword")
     toks.sort()
     data: list[int] = []
     prev_line, prev_start = 0, 0
@@ -567,7 +572,8 @@ def _snippets(entries) -> list[lsp.CompletionItem]:
 
 
 def completion(state: ServerState, uri: str, pos: Position) -> lsp.CompletionList:
-    ctx = context_at(state.lines(uri).index, pos)
+    lines = state.lines(uri)
+    ctx = context_at(lines.index, lines.text_position(pos))
     items: list[lsp.CompletionItem] = []
     if ctx.kind == "task":
         items = _action_items(state)
@@ -613,7 +619,7 @@ def _plain_snippet(body: str) -> str:
 
 
 def signature_help(state: ServerState, uri: str, pos: Position) -> lsp.SignatureHelp | None:
-    before = state.lines(uri).index.line_text(pos.line)[: pos.column]
+    before = state.lines(uri).line_text(pos.line)[: pos.column]
     m = re.match(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s*\((.*)$", before)
     if not m:
         return None
@@ -661,26 +667,25 @@ def code_actions(state: ServerState, uri: str, diagnostics: list[lsp.Diagnostic]
 
 
 def _stub_edit(state: ServerState, robot: Robot, name: str, params: list[str]) -> lsp.WorkspaceEdit:
-    text = state.text(robot.file)
-    lines = text.split("\n")
+    text_lines = state.lines(robot.file)
     member_indent = "\t"
     body_indent = "\t\t"
     members = [m.range for m in robot.simple_actions] + [n.range for n in robot.ros_nodes]
     if members:
         first = min(members, key=lambda r: r.start).start.line
-        member_indent = leading_whitespace(lines[first])
+        member_indent = leading_whitespace(text_lines.line_text(first))
         code = next((a.code for a in robot.simple_actions if a.code), None)
         if code is not None:
-            body_indent = leading_whitespace(lines[code.first_line])
+            body_indent = leading_whitespace(text_lines.line_text(code.first_line))
         else:
             body_indent = member_indent * 2 if member_indent else "    "
     else:
-        robot_indent = leading_whitespace(lines[robot.name_range.start.line])
+        robot_indent = leading_whitespace(text_lines.line_text(robot.name_range.start.line))
         member_indent = robot_indent + "    "
         body_indent = member_indent + "    "
     end_line = robot.range.end.line
     # After the robot's last line, separated by a blank line like the thesis's members; the newline
     # that ended that line now ends the stub (no stray blank lines left behind).
     stub = f"\n\n{member_indent}simpleAction {name}({', '.join(params)}):\n{body_indent}pass"
-    at = state.lines(robot.file).to_lsp(Position(end_line, len(lines[end_line]) if end_line < len(lines) else 0))
+    at = text_lines.to_lsp(Position(end_line, len(text_lines.line_text(end_line))))
     return lsp.WorkspaceEdit(changes={robot.file: [lsp.TextEdit(range=lsp.Range(start=at, end=at), new_text=stub)]})

@@ -21,7 +21,7 @@ from pygls.uris import from_fs_path
 from tdl_core import Diagnostic, Range, Severity, Workspace
 from tdl_core.files import read_text
 from tdl_core.project import in_workspace, workspace_files
-from tdl_core.text import LineIndex, Position
+from tdl_core.text import LineIndex, LineMap, Position
 from tdl_core.workspace import shared_ends
 
 log = logging.getLogger("tdl_lsp")
@@ -31,6 +31,12 @@ MAX_DIAGNOSTICS = 1000
 errors: a 5 MB file with an error in every robot has 60k (10.8 MB of JSON that the editor decodes at
 every keystroke). Past it, one TDL003 says how many more there are (`tdl check` lists them all).
 `tdl-lsp --max-diagnostics N` or the initialization option `maxDiagnostics` sets it (0: no limit)."""
+
+LABELLED_ABOVE = int(os.environ.get("TDL_LSP_LABELLED_ABOVE", "2000"))
+"""A document of more top-level blocks than this gets block labels (tdl_core.text.LineMap): a line
+break typed in it leaves the blocks after it as they were (otherwise each of them is a new object at
+its new lines, and every cache keyed on them starts again: ~1 s in a 5 MB document with an error in
+every robot). The environment variable is for tests: 0 labels every document."""
 
 SEVERITY = {
     Severity.ERROR: lsp.DiagnosticSeverity.Error,
@@ -60,12 +66,16 @@ def _units(ch: str, encoding: str) -> int:
 
 
 class Lines:
-    """Column conversion for one text, to the position encoding agreed with the client (UTF-16 unless
-    the client offered another). ASCII lines (the usual case) convert for free."""
+    """Position conversion for one document: columns to the position encoding agreed with the client
+    (UTF-16 unless the client offered another; ASCII lines, the usual case, convert for free), and
+    lines from the model's to the text's when its blocks are labelled (tdl_core.text.LineMap: a large
+    document's). `to_lsp`/`range_to_lsp` take model positions, `from_lsp` gives one; what reads the
+    text by line (`index`) takes text lines: `text_position`, `line_text` convert."""
 
-    def __init__(self, text: str, encoding: str = "utf-16") -> None:
+    def __init__(self, text: str, encoding: str = "utf-16", line_map: LineMap | None = None) -> None:
         self.text = text
         self.encoding = encoding
+        self.line_map = line_map
         self.ascii = text.isascii()  # then every column is its own UTF-16 (and UTF-8) column
         self._index: LineIndex | None = None
 
@@ -80,13 +90,22 @@ class Lines:
     def _line(self, n: int) -> str:
         return self.index.line_text(n)
 
+    def text_position(self, pos: Position) -> Position:
+        """A model position's place in the text."""
+        return pos if self.line_map is None else self.line_map.real_position(pos)
+
+    def line_text(self, line: int) -> str:
+        """The text of a model line."""
+        return self.index.line_text(line if self.line_map is None else self.line_map.real(line))
+
     def to_lsp(self, pos: Position) -> lsp.Position:
         col = pos.column
+        n = pos.line if self.line_map is None else self.line_map.real(pos.line)
         if not self.ascii:
-            line = self._line(pos.line)
+            line = self._line(n)
             if not line.isascii() and self.encoding != "utf-32":
                 col = sum(_units(ch, self.encoding) for ch in line[:col])
-        return lsp.Position(line=pos.line, character=col)
+        return lsp.Position(line=n, character=col)
 
     def range_to_lsp(self, rng: Range) -> lsp.Range:
         return lsp.Range(start=self.to_lsp(rng.start), end=self.to_lsp(rng.end))
@@ -100,7 +119,8 @@ class Lines:
                 units += _units(line[i], self.encoding)
                 i += 1
             col = i
-        return Position(pos.line, min(col, len(line)))
+        n = pos.line if self.line_map is None else self.line_map.model(pos.line)
+        return Position(n, min(col, len(line)))
 
 
 def _lint_key(d: Diagnostic) -> tuple:
@@ -152,11 +172,12 @@ def diagnostic_json(d: lsp.Diagnostic, unstructure) -> str:
 
 
 class ServerState:
-    def __init__(self) -> None:
+    def __init__(self, labelled_above: int | None = None) -> None:
+        """`labelled_above`: LABELLED_ABOVE unless given."""
         from tdl_core import checks
 
         checks.remember_robot_checks()  # a keystroke re-checks the robots it touched, not every robot
-        self._ws = Workspace()
+        self._ws = Workspace(labelled_above=LABELLED_ABOVE if labelled_above is None else labelled_above)
         self._pending: dict[str, str] = {}  # editor texts not parsed yet (see `ws`)
         self._action_items: tuple | None = None  # completion items cache (see features._action_items)
         self.open: set[str] = set()  # URIs the editor has open (their text wins over disk)
@@ -215,10 +236,12 @@ class ServerState:
         return doc.text if doc else ""
 
     def lines(self, uri: str) -> Lines:
-        text = self.text(uri)
+        doc = self.ws.document(uri)
+        text = doc.text if doc else ""
+        line_map = doc.line_map if doc else None
         cached = self._lines.get(uri)
-        if cached is None or cached[0] != id(text):
-            cached = (id(text), Lines(text, self.encoding))
+        if cached is None or cached[0] != id(text) or cached[1].line_map is not line_map:
+            cached = (id(text), Lines(text, self.encoding, line_map))
             self._lines[uri] = cached
         return cached[1]
 
@@ -348,6 +371,8 @@ class ServerState:
         publish converts is what the file's next one may reuse."""
         lines = self.lines(uri)
         last = self._converted.get(uri)
+        if lines.line_map is not None and lines.ascii:
+            return self._converted_labelled(uri, diags, lines, last)
         if last is None or not lines.ascii:
             reuse = ({}, {})
             out = [self.lsp_diagnostic(d, lines, reuse) for d in diags]
@@ -370,6 +395,24 @@ class ServerState:
             out[k] = self._lsp_diagnostic(diags[k], lines)
         again.extend(i + k for k, d in enumerate(diags[i:m - j]) if d.related)
         self._converted[uri] = (list(diags), out, sorted(again))
+        return out
+
+    def _converted_labelled(self, uri: str, diags: list[Diagnostic], lines: Lines, last) -> list[lsp.Diagnostic]:
+        """`_converted_list` of a document with labelled blocks: there the same Diagnostic object is
+        at other text lines once a line break above it moved its block (tdl_core.text.LineMap), so a
+        conversion is reused only while the diagnostic's lines are where they were."""
+        real = lines.line_map.real
+        known = {} if last is None else {id(d): (d, c) for d, c in zip(last[0], last[1]) if not d.related}
+        out = []
+        for d in diags:
+            hit = known.get(id(d))
+            if hit is not None and hit[0] is d:
+                r = hit[1].range
+                if r.start.line == real(d.range.start.line) and r.end.line == real(d.range.end.line):
+                    out.append(hit[1])
+                    continue
+            out.append(self._lsp_diagnostic(d, lines))
+        self._converted[uri] = (list(diags), out, [k for k, d in enumerate(diags) if d.related])
         return out
 
     def _lsp_diagnostic(self, d: Diagnostic, lines: Lines) -> lsp.Diagnostic:

@@ -10,7 +10,7 @@ from lsprotocol import types as lsp
 
 from tdl_core import Workspace
 from tdl_core.diagnostics import Diagnostic, Severity, sort_key, sorted_diagnostics
-from tdl_core.incremental import IncrementalParser
+from tdl_core.incremental import IncrementalParser, at_text_lines
 from tdl_core.text import Position, Range
 from tdl_lsp import python_code
 from tdl_lsp.server import TdlServer
@@ -248,11 +248,13 @@ def _large_robot(rnd: random.Random, i: int) -> str:
             f"        z = x + y\n        return z\n    simpleAction b{i % 3}():\n        pass\n")
 
 
-def test_a_large_edited_document_is_what_a_fresh_workspace_makes_of_it(monkeypatch):
+@pytest.mark.parametrize("labelled", [False, True], ids=["text-lines", "labelled"])
+def test_a_large_edited_document_is_what_a_fresh_workspace_makes_of_it(monkeypatch, labelled):
     """The splices a keystroke in a large document takes - the incremental parse from the last
     version's blocks, the remembered robot checks, the sorted list, the LSP conversions and their JSON
     kept at both ends - give what a fresh, non-incremental workspace and a fresh conversion give, on
-    random edits (typed characters, new lines, deletions across blocks, pasted robots)."""
+    random edits (typed characters, new lines, deletions across blocks, pasted robots). Labelled
+    (every document's blocks at labels, tdl_core.text.LineMap), the model converted to text lines is."""
     from pygls.protocol import default_converter
 
     from tdl_core import checks, diagnostics, incremental
@@ -279,8 +281,13 @@ def test_a_large_edited_document_is_what_a_fresh_workspace_makes_of_it(monkeypat
     tasks = "file:///tasks.tdl"
     task_text = "compositeTask C():\n    task t():\n        a1(x, y):\n    task u():\n        go():\n"
     for _ in range(2):
-        state = ServerState()
+        state = ServerState(labelled_above=0 if labelled else 10 ** 9)
         state.python_warnings = False
+
+        def text_range(file: str, rng: Range) -> Range:
+            line_map = state.ws.document(file).line_map
+            return rng if line_map is None else line_map.real_range(rng)
+
         text = "".join(_large_robot(rnd, i) for i in range(rnd.randint(120, 200)))
         state.set_text(tasks, task_text)
         state.open.add(uri)
@@ -301,7 +308,7 @@ def test_a_large_edited_document_is_what_a_fresh_workspace_makes_of_it(monkeypat
                 text = text[:at] + _large_robot(rnd, rnd.randint(0, 999)) + text[at:]
             state.set_text(uri, text, lazy=True)
             published = state.changed_diagnostics(force=[uri])[uri]
-            doc = state.ws.document(uri)
+            doc = at_text_lines(state.ws.document(uri))  # (the same document when it is not labelled)
             whole = parse_document(uri, text)
             assert doc.robots == whole.robots and doc.composite_tasks == whole.composite_tasks
             assert sorted(doc.diagnostics, key=repr) == sorted(whole.diagnostics, key=repr)
@@ -314,13 +321,15 @@ def test_a_large_edited_document_is_what_a_fresh_workspace_makes_of_it(monkeypat
             finally:
                 checks.remember_robot_checks()
             got = state.ws.diagnostics()
-            assert [(d.code, d.message, d.range, d.related) for d in got[uri]] == \
-                [(d.code, d.message, d.range, d.related) for d in want[uri]]
+            assert [(d.code, d.message, text_range(d.file, d.range), tuple((r.file, text_range(r.file, r.range), r.message)
+                                                                          for r in d.related)) for d in got[uri]] == \
+                [(d.code, d.message, d.range, tuple((r.file, r.range, r.message) for r in d.related)) for d in want[uri]]
             assert got[tasks] == want[tasks]
             lines = state.lines(uri)
             converted = [state._lsp_diagnostic(d, lines) for d in state.file_diagnostics(uri)]
             assert [unstructure(d) for d in published] == [unstructure(d) for d in converted]
             assert state.diagnostics_json(uri, published, unstructure) == [json.dumps(unstructure(d)) for d in published]
+            assert (state.ws.document(uri).line_map is not None) == labelled
     assert used["parse"] > 25 and used["sort"] > 12  # the shortcuts were the ones compared, mostly
 
 
