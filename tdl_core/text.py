@@ -3,7 +3,8 @@
 Everything in tdl_core is 0-based and half-open: a `Position` is (line, column) with the column counted
 in code points, a `Range` runs from `start` up to but not including `end`. Offsets into the text are
 converted to positions exactly once, by a `LineIndex`, when the model is built. Consumers convert to
-their own conventions at their edge (1-based for humans in the CLI, UTF-16 columns in the LSP).
+their own conventions at their edge (1-based for humans in the CLI, UTF-16 columns in the LSP), and
+there too from a labelled document's model lines to its text's (`LineMap`: the language server's).
 """
 
 from __future__ import annotations

@@ -553,6 +553,11 @@ class Workspace:
         self._changed()
         return doc
 
+    def label_blocks_above(self, blocks: int | None) -> None:
+        """Set `labelled_above` (see __init__) for the documents parsed from now on."""
+        if self._parser is not None:
+            self._parser.labelled_above = blocks
+
     def moves(self, file: str):
         """(robots, diagnostics) of the file's last parse: what an edit above them only moved
         (incremental.Moved), or None."""

@@ -23,7 +23,7 @@ from lsprotocol import types as lsp
 from pygls.lsp.server import LanguageServer
 
 from . import features, framing, indexing, python_code
-from .state import MAX_DIAGNOSTICS, ServerState, uri_to_path
+from .state import LABELLED_ABOVE, MAX_DIAGNOSTICS, ServerState, uri_to_path
 from .text_sync import use_fast_documents
 
 log = logging.getLogger("tdl_lsp")
@@ -711,8 +711,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-diagnostics", type=_count, default=MAX_DIAGNOSTICS, metavar="N",
                         help="the most diagnostics sent for one file, and one more saying how many are left out "
                              f"(default {MAX_DIAGNOSTICS}; 0: all of them)")
+    parser.add_argument("--labelled-above", type=_count, default=LABELLED_ABOVE, metavar="N",
+                        help="documents of more top-level blocks than this are read with labelled blocks, so "
+                             f"that a line break in them is as cheap as any keystroke (default {LABELLED_ABOVE})")
     args = parser.parse_args(argv)
     server.state.max_diagnostics = args.max_diagnostics
+    server.state.ws.label_blocks_above(args.labelled_above)
     target = {"filename": args.log_file} if args.log_file else {"stream": sys.stderr}
     level = args.log_level.upper()
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s", **target)

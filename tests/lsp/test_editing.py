@@ -3,6 +3,7 @@ typed, tokens of freshly typed lines, and clients without Markdown or snippet su
 
 from __future__ import annotations
 
+import pytest
 from lsprotocol import types as lsp
 
 from lsp_helpers import apply_edits, summary
@@ -118,9 +119,12 @@ async def test_quick_fix_for_an_after_that_names_no_id(session):
     assert fixed == session.path(ENT).read_text()  # back to the original, quotes and all
 
 
-async def test_a_line_break_above_many_robots_moves_their_diagnostics_symbols_and_hovers(session):
-    """After an Enter above them, the robots that moved are made lazily (tdl_core.incremental): every
-    feature that reads them sees them at their new lines."""
+@pytest.mark.parametrize("labelled", [False, True], ids=["moved", "labelled"])
+async def test_a_line_break_above_many_robots_moves_their_diagnostics_symbols_and_hovers(start_session, labelled):
+    """After an Enter above them, the robots that moved are made lazily (tdl_core.incremental), or,
+    labelled (the server's large documents: `--labelled-above`), stay where they are in the model
+    while their text lines move: every feature that reads them sees them at their new lines."""
+    session = await start_session(server_args=("--labelled-above", "0") if labelled else ())
     rel = "robots/many.tdl"
     text = "".join(f"robot many{i}:\n    simpleAction act{i}(x):\n        return x\n" for i in range(40))
     session.open(rel, text)

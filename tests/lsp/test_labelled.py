@@ -1,0 +1,130 @@
+"""A document with labelled blocks (tdl_core.text.LineMap: the language server's large documents,
+whose model lines are not their text's) must look to the client exactly like the same document
+read at its text lines: every feature's answer, at every position, after every edit."""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+from lsprotocol import types as lsp
+from pygls.protocol import default_converter
+
+from tdl_lsp import features, python_code
+from tdl_lsp.state import ServerState
+
+unstructure = default_converter().unstructure
+
+URI = "file:///robots.tdl"
+TASKS = "file:///tasks.tdl"
+
+TASK_TEXT = """compositeTask Play(lat, lng):
+    task one():
+        goTo(lat, lng, id="g"):
+        kick(after("g")):
+    task two():
+        wave():
+        missing(1):
+"""
+
+
+def _robot(rnd: random.Random, i: int) -> str:
+    out = [f"robot r{i}:\n"]
+    if rnd.random() < 0.4:
+        out.append('    PublishedData:\n        lat: "/fix/lat"\n        lng: "/fix/lng"\n')
+    if rnd.random() < 0.3:
+        out.append("    setup:\n        import math\n        SPEED = 2\n")
+    for a in rnd.sample(["goTo(lat, lng)", "kick()", "wave()", f"own{i}(x)", "scan(a, b, c)"], rnd.randint(1, 3)):
+        colon = "" if rnd.random() < 0.1 else ":"  # now and then a header without its ':'
+        body = rnd.choice(["pass", "x = math.pi\n        return x", "tdl.logger.info('at %s', lat)", "unknown_name()"])
+        out.append(f"    simpleAction {a}{colon}\n        {body}\n")
+    if rnd.random() < 0.2:
+        out.append("    rosNode driver:\n        package: \"drv\"\n        executable: \"drv_node\"\n"
+                   "        Parameters:\n            rate: 10\n")
+    out.append("\n" if rnd.random() < 0.5 else "# a comment between robots\n")
+    return "".join(out)
+
+
+def _edit(text: str, rnd: random.Random) -> str:
+    lines = text.split("\n")
+    i = rnd.randrange(1, len(lines))
+    c = rnd.random()
+    if c < 0.45:  # a line break, mostly in the first robots (everything after it moves)
+        i = rnd.randrange(1, min(len(lines), 30)) if rnd.random() < 0.6 else i
+        at = rnd.randrange(len(lines[i]) + 1)
+        lines[i] = lines[i][:at] + "\n" + (" " * 8 if rnd.random() < 0.5 else "") + lines[i][at:]
+    elif c < 0.6:
+        del lines[i]
+    elif c < 0.85:
+        at = rnd.randrange(len(lines[i]) + 1)
+        lines[i] = lines[i][:at] + rnd.choice("z(:\" ") + lines[i][at:]
+    else:
+        lines[i:i] = ["robot extra%d:" % rnd.randrange(1000), "    simpleAction go():", "        pass"]
+    return "\n".join(lines)
+
+
+def _positions(text: str, rnd: random.Random, n: int) -> list[lsp.Position]:
+    lines = text.split("\n")
+    out = []
+    for _ in range(n):
+        line = rnd.randrange(len(lines))
+        out.append(lsp.Position(line=line, character=rnd.randrange(len(lines[line]) + 1)))
+    return out
+
+
+def _answers(state: ServerState, uri: str, positions: list[lsp.Position], diagnostics) -> dict:
+    """Every feature's answer for `uri`, as the client would receive it."""
+    out = {"symbols": features.document_symbols(state, uri), "folding": features.folding_ranges(state, uri),
+           "tokens": features.semantic_tokens(state, uri), "workspace": features.workspace_symbols(state, "r"),
+           "actions": features.code_actions(state, uri, diagnostics)}
+    lines = state.lines(uri)
+    for k, p in enumerate(positions):
+        pos = lines.from_lsp(p)
+        out[k] = (features.definition(state, uri, pos), features.references(state, uri, pos, True),
+                  features.highlights(state, uri, pos), features.hover(state, uri, pos),
+                  features.prepare_rename(state, uri, pos), features.rename(state, uri, pos, "renamed"),
+                  features.completion(state, uri, pos), features.signature_help(state, uri, pos),
+                  python_code.hover(state, uri, pos), python_code.definition(state, uri, pos),
+                  python_code.signature_help(state, uri, pos))
+    return unstructure(out)
+
+
+def _published(state: ServerState, force) -> dict:
+    out = state.changed_diagnostics(force=force)
+    while state.lint_more():
+        pass
+    out.update(state.changed_diagnostics(force=force))
+    return {uri: unstructure(d) for uri, d in out.items()}
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_labelled_document_answers_as_one_read_at_its_text_lines(seed: int) -> None:
+    rnd = random.Random(seed)
+    text = "".join(_robot(rnd, i) for i in range(24))
+    labelled, plain = ServerState(labelled_above=0), ServerState(labelled_above=10 ** 9)
+    for state in (labelled, plain):
+        state.python_warnings = python_code.available()
+        state.set_text(TASKS, TASK_TEXT)
+        state.open.update({URI, TASKS})
+        state.set_text(URI, text)
+    assert _published(labelled, [URI, TASKS]) == _published(plain, [URI, TASKS])
+    for step in range(12):
+        text = _edit(text, rnd)
+        for state in (labelled, plain):
+            state.set_text(URI, text, lazy=True)
+        got, want = _published(labelled, [URI, TASKS]), _published(plain, [URI, TASKS])
+        assert got == want, f"step {step}: published diagnostics differ"
+        assert labelled.ws.document(URI).line_map is not None or not text.startswith("robot")
+        assert plain.ws.document(URI).line_map is None
+        positions = _positions(text, rnd, 8)
+        shown = [lsp.Diagnostic(range=lsp.Range(start=lsp.Position(line=d["range"]["start"]["line"],
+                                                                   character=d["range"]["start"]["character"]),
+                                                end=lsp.Position(line=d["range"]["end"]["line"],
+                                                                 character=d["range"]["end"]["character"])),
+                                message=d["message"], code=d.get("code"), data=d.get("data"))
+                 for d in want.get(URI, [])][:20]
+        a, b = _answers(labelled, URI, positions, shown), _answers(plain, URI, positions, shown)
+        for key in b:
+            assert a[key] == b[key], f"step {step}: {key} differs ({positions[key] if isinstance(key, int) else ''})"
+        positions = _positions(TASK_TEXT, rnd, 6)  # (definitions and references from the task file: into robots.tdl)
+        assert _answers(labelled, TASKS, positions, []) == _answers(plain, TASKS, positions, [])
