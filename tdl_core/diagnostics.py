@@ -104,7 +104,7 @@ def sorted_after_edit(old_in: list[Diagnostic], old_out: list[Diagnostic], new_i
         return None  # the kept ones reordered: ties among them could sort otherwise
     gone = [d for d in old_mid if id(d) not in new_ids]
     came = [d for d in new_mid if id(d) not in old_ids]
-    if len(gone) + len(came) > 64:
+    if len(gone) + len(came) > 256:
         return None
     out = list(old_out)
     at = []

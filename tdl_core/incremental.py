@@ -378,7 +378,8 @@ class IncrementalParser:
             end = new_hi + w
             counts = [text.count("\n", offsets[b], offsets[b + 1] if b + 1 < len(offsets) else len(text))
                       for b in range(lo, end)]
-            labels = _labels_for(last.labels, lo, old_hi + w, counts)
+            # (a window must leave room: half of what the first parse gave each block, on average)
+            labels = _labels_for(last.labels, lo, old_hi + w, counts, 0 if w == 0 else len(counts) * LABEL_ROOM // 2)
             if labels is not None:
                 return labels, w
             w = min(max(1, 2 * w), n_old - old_hi)
@@ -555,12 +556,12 @@ def _line_map(labels: list[int] | None, starts: _Starts) -> LineMap | None:
     return None if labels is None else LineMap(labels, starts.lines)
 
 
-def _labels_for(old: list[int], lo: int, old_hi: int, lines: list[int]) -> list[int] | None:
+def _labels_for(old: list[int], lo: int, old_hi: int, lines: list[int], slack: int = 0) -> list[int] | None:
     """Labels for the blocks an edit replaced old[lo:old_hi] with, block i holding lines[i] line
     breaks: between old[lo] and old[old_hi] (the first block after the edit keeps its label), each
     block's label at least its line breaks + 1 above the one before (a block's model lines then never
     reach the next one's). The old labels where they fit (same blocks: the same labels), else the room
-    shared out evenly. None when there is not room enough."""
+    shared out. None when there is not room enough, with `slack` lines to spare."""
     if not lines:
         return []
     start = old[lo]
@@ -573,13 +574,17 @@ def _labels_for(old: list[int], lo: int, old_hi: int, lines: list[int]) -> list[
         if all(a + n < b for a, n, b in zip(same, lines, same[1:] + [end])):
             return same
     free = end - start - sum(lines) - len(lines)
-    if free < 0:
+    if free < slack:
         return None
-    room = free // len(lines)
+    # The first block (where the edit is, and where the next keystrokes go) gets half the room, the
+    # others share the rest: the next time it runs out, the window that holds room enough is about
+    # twice as wide, so that typing line after line in one block moves O(1) blocks per line.
+    first = free // 2 if len(lines) > 1 else free
+    room = (free - first) // max(1, len(lines) - 1)
     out, at = [], start
-    for n in lines:
+    for k, n in enumerate(lines):
         out.append(at)
-        at += n + 1 + room
+        at += n + 1 + (first if k == 0 else room)
     return out
 
 

@@ -20,6 +20,12 @@ from .incremental import IncrementalParser, _fast_shift, moved_ends, shared_ends
 from .parser import normalize_line_breaks, parse_document
 
 
+FEW = 256
+"""How many robots of a document an edit may replace for the index to splice its lists, not build
+them again (a keystroke replaces one; a line break in a labelled document may place a few dozen
+again: incremental.IncrementalParser._window_labels)."""
+
+
 def _entry_start(entry: tuple) -> object:
     return entry[0].range.start
 
@@ -90,7 +96,7 @@ class _DocIndex:
         i, j = self._edit_of(previous)
         old, new = previous.robots, self.robots
         gone, came = old[i:len(old) - j], new[i:len(new) - j]
-        if len(gone) > 16 or len(came) > 16:
+        if len(gone) > FEW or len(came) > FEW:
             return None
         names = {a.name for r in gone for a in r.simple_actions} | {a.name for r in came for a in r.simple_actions}
         impls = defaultdict(list, previous.impls)
@@ -375,7 +381,7 @@ class _Index:
         edited = [robot_parts[k].edited_robots(previous.robot_parts[k]) for k in replaced]
         gone = [r for g, _ in edited for r in g]
         came = [r for _, c in edited for r in c]
-        if changed and len(gone) + len(came) <= 32:
+        if changed and len(gone) + len(came) <= 2 * FEW:
             # A few robots replaced (a keystroke): each changed name's sets from the previous ones,
             # with only those robots' names taken out or put in (`go` may have 60k implementations:
             # no pass over them); a set no edited robot touches stays the same object.
@@ -420,7 +426,7 @@ class _Index:
             before, part = previous.robot_parts[k], robot_parts[k]
             i, j = part._edit_of(before)
             gone, came = before.robots[i:len(before.robots) - j], part.robots[i:len(part.robots) - j]
-            if len(gone) > 16 or len(came) > 16:
+            if len(gone) > FEW or len(came) > FEW:
                 return None
             gone_ids = {id(r) for r in gone}
             for name in {r.name for r in gone} | {r.name for r in came}:

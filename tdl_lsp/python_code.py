@@ -645,6 +645,8 @@ def lint_document(doc: Document | None, moved=None) -> list[Diagnostic]:
 # After this many versions made by `_lint_edit` (whose block cache keeps the blocks of the robots it
 # replaced), the next version is linted by the whole pass, which keeps only the blocks in use.
 LINT_EDITS_MAX = 200
+LINT_EDIT_ROBOTS = 256
+"""How many robots an edit may replace for `_lint_edit` (see tdl_core.workspace.FEW)."""
 
 
 def _lint_edit(doc: Document, cached: _Linted, moved=None) -> list[Diagnostic] | None:
@@ -658,7 +660,7 @@ def _lint_edit(doc: Document, cached: _Linted, moved=None) -> list[Diagnostic] |
         return None
     i, j, dl = moved_ends(moved, old, new)
     gone, came = old[i:len(old) - j], new[i:len(new) - j]
-    if len(gone) > 16 or len(came) > 16:
+    if len(gone) > LINT_EDIT_ROBOTS or len(came) > LINT_EDIT_ROBOTS:
         return None
     robots, blocks, partial = cached.robots, cached.blocks, cached.partial
 

@@ -150,3 +150,26 @@ def test_labelled_parse_after_edits_of_real_files(which: int, edits) -> None:
         pos = pos % (len(text) + 1)
         text = text[:pos] + insert + text[pos + delete:]
         same(at_text_lines(p.parse(name, text)), parse_document(name, text))
+
+
+def test_typing_line_after_line_in_one_block_moves_few_blocks_per_line() -> None:
+    """The block being typed in gets half the room a window holds, so the windows double: over 150
+    lines typed in one robot, the robots placed again (new objects, which every cache reads again)
+    are O(1) per line, not one window's worth per line, and never all the robots after it."""
+    p = IncrementalParser(labelled_above=0)
+    text = _robots(200)
+    doc = p.parse("f.tdl", text)
+    lines = text.split("\n")
+    at, placed, widest = 7, 0, 0
+    for k in range(150):
+        lines.insert(at + 1, f"        y = {k}")
+        at += 1
+        text = "\n".join(lines)
+        before, doc = doc, p.parse("f.tdl", text)
+        moved = sum(a is not b for a, b in zip(before.robots[2:], doc.robots[2:]))
+        placed += moved
+        widest = max(widest, moved)
+        if k % 10 == 0:
+            same(at_text_lines(doc), parse_document("f.tdl", text))
+    same(at_text_lines(doc), parse_document("f.tdl", text))
+    assert placed <= 3 * 150 and widest < 198, (placed, widest)
