@@ -481,7 +481,8 @@ class IncrementalParser:
             doc = parse_document(file, text)
             lines = [line for line, _ in spans]
         else:
-            doc = parse_document(file, ("\n" * LABEL_ROOM).join([key for _, key in spans]))
+            # (what comes before the first block - comments, blank lines - is read as it is)
+            doc = parse_document(file, text[:starts.offsets[0]] + ("\n" * LABEL_ROOM).join([key for _, key in spans]))
             lines = labels
         per_block = [([], [], []) for _ in spans]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from lsprotocol import types as lsp
 
 from tdl_core.format import format_text
-from tdl_core.text import Position, Range
+from tdl_core.text import Position, Range, model_line
 
 from .state import ServerState
 
@@ -27,6 +27,6 @@ def format_document(state: ServerState, uri: str, options: lsp.FormattingOptions
     if not result.changed:
         return []
     lines = state.lines(uri)
-    last = lines.index.line_count - 1
-    end = Position(last, len(lines.index.line_text(last)))
+    last = lines.index.line_count - 1  # (a text line: its model line is what range_to_lsp takes)
+    end = Position(model_line(lines.line_map, last), len(lines.index.line_text(last)))
     return [lsp.TextEdit(range=lines.range_to_lsp(Range(Position(0, 0), end)), new_text=result.text)]

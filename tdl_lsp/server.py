@@ -538,7 +538,9 @@ def did_rename(ls: TdlServer, params: lsp.RenameFilesParams) -> None:
 def _result_id(ls: TdlServer, uri: str) -> str:
     """Identifies one file's diagnostics: the workspace version plus the diagnostics' own key, so an
     unchanged file is answered 'unchanged' (and the client keeps what it shows)."""
-    key = hash(tuple((d.code, d.message, d.range, d.severity) for d in ls.state.shown_diagnostics(uri)))
+    at = ls.state.lines(uri).text_position  # (a labelled document's diagnostics move with its text lines)
+    key = hash(tuple((d.code, d.message, at(d.range.start), at(d.range.end), d.severity)
+                     for d in ls.state.shown_diagnostics(uri)))
     return f"{key & 0xFFFFFFFFFFFF:x}"
 
 

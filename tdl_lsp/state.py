@@ -123,6 +123,13 @@ class Lines:
         return Position(n, min(col, len(line)))
 
 
+def _same_lines(a: LineMap | None, b: LineMap | None) -> bool:
+    """Whether two versions' line maps put the model lines at the same text lines."""
+    if a is None or b is None:
+        return a is b
+    return a is b or (a.lines == b.lines and a.labels == b.labels)
+
+
 def _lint_key(d: Diagnostic) -> tuple:
     return (d.range.start, d.range.end, d.code)
 
@@ -183,7 +190,7 @@ class ServerState:
         self.open: set[str] = set()  # URIs the editor has open (their text wins over disk)
         self.roots: list[str] = []
         self._lines: dict[str, tuple[int, Lines]] = {}
-        self.published: dict[str, tuple[list, list]] = {}  # uri -> (diagnostics, comparison key) last sent
+        self.published: dict[str, tuple] = {}  # uri -> (diagnostics, comparison key, line map) last sent
         self.encoding = "utf-16"
         self.markdown_hover = True  # what the client renders (set from its capabilities)
         self.markdown_completion = True
@@ -371,17 +378,19 @@ class ServerState:
         publish converts is what the file's next one may reuse."""
         lines = self.lines(uri)
         last = self._converted.get(uri)
+        if last is not None and (last[3] is None) != (lines.line_map is None):
+            last = None  # labelled then, not now (or the other way round): the same objects at other lines
         if lines.line_map is not None and lines.ascii:
             return self._converted_labelled(uri, diags, lines, last)
         if last is None or not lines.ascii:
             reuse = ({}, {})
             out = [self.lsp_diagnostic(d, lines, reuse) for d in diags]
             if lines.ascii:
-                self._converted[uri] = (list(diags), out, [k for k, d in enumerate(diags) if d.related])
+                self._converted[uri] = (list(diags), out, [k for k, d in enumerate(diags) if d.related], None)
             else:
                 self._converted.pop(uri, None)
             return out
-        old, converted, unstable = last
+        old, converted, unstable, _ = last
         i, j = shared_ends(old, diags)
         n, m = len(old), len(diags)
         known = {id(d): (d, c) for d, c in zip(old[i:n - j], converted[i:n - j]) if not d.related}
@@ -394,7 +403,7 @@ class ServerState:
         for k in again:
             out[k] = self._lsp_diagnostic(diags[k], lines)
         again.extend(i + k for k, d in enumerate(diags[i:m - j]) if d.related)
-        self._converted[uri] = (list(diags), out, sorted(again))
+        self._converted[uri] = (list(diags), out, sorted(again), None)
         return out
 
     def _converted_labelled(self, uri: str, diags: list[Diagnostic], lines: Lines, last) -> list[lsp.Diagnostic]:
@@ -412,7 +421,7 @@ class ServerState:
                     out.append(hit[1])
                     continue
             out.append(self._lsp_diagnostic(d, lines))
-        self._converted[uri] = (list(diags), out, [k for k, d in enumerate(diags) if d.related])
+        self._converted[uri] = (list(diags), out, [k for k, d in enumerate(diags) if d.related], lines.line_map)
         return out
 
     def _lsp_diagnostic(self, d: Diagnostic, lines: Lines) -> lsp.Diagnostic:
@@ -524,7 +533,10 @@ class ServerState:
         all_diags = self._all_diagnostics()
         for uri, diags in all_diags.items():
             diags = self._with_internal_error(uri, self.shown(uri, self.file_diagnostics(uri, diags)))
-            last = self.published.get(uri)  # (the diagnostics, their comparison key) last published
+            last = self.published.get(uri)  # (the diagnostics, their comparison key, line map) last published
+            line_map = self.lines(uri).line_map
+            if last is not None and not _same_lines(last[2], line_map):  # (the same objects at other lines)
+                last = None
             if last is not None:
                 # A keystroke keeps most diagnostic objects, at both ends: their key entries are the last ones.
                 i, j = shared_ends(last[0], diags)
@@ -537,7 +549,7 @@ class ServerState:
                 same = False
             if not same or uri in force:
                 out[uri] = self._converted_list(uri, diags)
-            self.published[uri] = (diags, key)
+            self.published[uri] = (diags, key, line_map)
         for uri in list(self.published):
             if uri not in all_diags:
                 del self.published[uri]

@@ -128,3 +128,82 @@ def test_a_labelled_document_answers_as_one_read_at_its_text_lines(seed: int) ->
             assert a[key] == b[key], f"step {step}: {key} differs ({positions[key] if isinstance(key, int) else ''})"
         positions = _positions(TASK_TEXT, rnd, 6)  # (definitions and references from the task file: into robots.tdl)
         assert _answers(labelled, TASKS, positions, []) == _answers(plain, TASKS, positions, [])
+
+
+def _pair(**kwargs) -> tuple[ServerState, ServerState]:
+    out = []
+    for above in (0, 10 ** 9):
+        state = ServerState(labelled_above=kwargs.get("labelled_above", above) if above == 0 else above)
+        state.python_warnings = False
+        out.append(state)
+    return out[0], out[1]
+
+
+def test_a_document_that_starts_with_comments_is_labelled_after_them() -> None:
+    text = "# a header comment\n\n# another\n" + "".join(_robot(random.Random(i), i) for i in range(8))
+    labelled, plain = _pair()
+    for state in (labelled, plain):
+        state.open.add(URI)
+        state.set_text(URI, text)
+    assert labelled.ws.document(URI).line_map is not None
+    assert _published(labelled, [URI]) == _published(plain, [URI])
+    positions = _positions(text, random.Random(1), 12)
+    assert _answers(labelled, URI, positions, []) == _answers(plain, URI, positions, [])
+
+
+def test_formatting_a_labelled_document_replaces_all_of_it() -> None:
+    from tdl_lsp.formatting import format_document
+
+    text = "".join(f"robot r{i}:\n  simpleAction go{i}():\n    pass\n" for i in range(6))  # 2-space indents
+    labelled, plain = _pair()
+    edits = []
+    for state in (labelled, plain):
+        state.open.add(URI)
+        state.set_text(URI, text)
+        edits.append(unstructure(format_document(state, URI, lsp.FormattingOptions(tab_size=4, insert_spaces=True))))
+    assert edits[0] == edits[1] and edits[0][0]["range"]["end"]["line"] == text.count("\n")
+
+
+def test_pull_result_ids_change_when_a_line_break_moves_a_labelled_documents_diagnostics() -> None:
+    from types import SimpleNamespace
+
+    from tdl_lsp.server import _result_id
+
+    text = "".join(f"robot r{i}:\n    simpleAction go{i}(x)\n        return x\n\n" for i in range(6))
+    ids = []
+    for state in _pair():
+        state.open.add(URI)
+        state.set_text(URI, text)
+        before = _result_id(SimpleNamespace(state=state), URI)
+        state.set_text(URI, text.replace("return x\n", "return x\n\n", 1))  # a line break in r0
+        ids.append(before != _result_id(SimpleNamespace(state=state), URI))
+    assert ids == [True, True]
+
+
+def test_a_closed_labelled_file_changed_on_disk_is_published_at_its_new_lines() -> None:
+    other = "file:///closed.tdl"
+    text = "".join(f"robot r{i}:\n    simpleAction go{i}(x)\n        return x\n\n" for i in range(6))
+    got = []
+    for state in _pair():
+        state.set_text(other, text)  # a workspace file the editor has not open
+        state.changed_diagnostics()
+        state.set_text(other, text.replace("return x\n", "return x\n\n", 1))  # what a watched-file change reads
+        got.append(unstructure(state.changed_diagnostics().get(other)))
+    assert got[0] is not None and got[0] == got[1]
+
+
+def test_a_labelled_document_that_shrinks_is_published_at_its_text_lines() -> None:
+    """Below half the threshold a document is read at its text lines again: a block whose label was
+    its new text line stays the same object, at another text line than its last publish's."""
+    text = "".join(f"robot r{i}:\n    simpleAction go{i}(x)\n        return x\n" for i in range(6))
+    big = "robot big:\n" + "".join(f"    simpleAction b{k}():\n        pass\n" for k in range(17))  # 35 lines:
+    cut = text.index("robot r5:")  # r5 is then at text line 35, its label (3 lines and 4 of room per block)
+    got = []
+    for state in (ServerState(labelled_above=4), ServerState(labelled_above=10 ** 9)):
+        state.python_warnings = False
+        state.open.add(URI)
+        state.set_text(URI, text)
+        state.changed_diagnostics(force=[URI])
+        state.set_text(URI, big + text[cut:])
+        got.append(unstructure(state.changed_diagnostics(force=[URI])[URI]))
+    assert got[0] == got[1]
