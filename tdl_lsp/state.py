@@ -190,7 +190,7 @@ class ServerState:
         self.open: set[str] = set()  # URIs the editor has open (their text wins over disk)
         self.roots: list[str] = []
         self._lines: dict[str, tuple[int, Lines]] = {}
-        self.published: dict[str, tuple] = {}  # uri -> (diagnostics, comparison key, line map) last sent
+        self.published: dict[str, tuple] = {}  # uri -> (diagnostics, comparison key, line map, related places) last sent
         self.encoding = "utf-16"
         self.markdown_hover = True  # what the client renders (set from its capabilities)
         self.markdown_completion = True
@@ -528,6 +528,18 @@ class ServerState:
             if collecting:
                 gc.enable()
 
+    def _related_places(self, diags: list[Diagnostic]) -> tuple:
+        """(index, related places at their text positions) of each diagnostic with related places."""
+        out = []
+        for k, d in enumerate(diags):
+            if d.related:
+                places = []
+                for r in d.related:
+                    at = self.lines(r.file).text_position
+                    places.append((r.file, at(r.range.start), at(r.range.end), r.message))
+                out.append((k, tuple(places)))
+        return tuple(out)
+
     def _changed_diagnostics(self, force) -> dict[str, list[lsp.Diagnostic]]:
         out = {}
         all_diags = self._all_diagnostics()
@@ -547,9 +559,14 @@ class ServerState:
             else:
                 key = [(d.code, d.message, d.range, d.severity) for d in diags]
                 same = False
+            # Related places are in other files, whose lines may have moved while this file's
+            # diagnostics stayed the same objects: compared where they are in their texts.
+            related = self._related_places(diags)
+            if last is not None and related != last[3]:
+                same = False
             if not same or uri in force:
                 out[uri] = self._converted_list(uri, diags)
-            self.published[uri] = (diags, key, line_map)
+            self.published[uri] = (diags, key, line_map, related)
         for uri in list(self.published):
             if uri not in all_diags:
                 del self.published[uri]

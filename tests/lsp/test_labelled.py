@@ -207,3 +207,22 @@ def test_a_labelled_document_that_shrinks_is_published_at_its_text_lines() -> No
         state.set_text(URI, big + text[cut:])
         got.append(unstructure(state.changed_diagnostics(force=[URI])[URI]))
     assert got[0] == got[1]
+
+
+@pytest.mark.parametrize("labelled", [False, True], ids=["text-lines", "labelled"])
+def test_a_diagnostic_is_published_again_when_its_related_place_in_another_file_moves(labelled: bool) -> None:
+    """TDL101 in b.tdl names r3's first definition in a.tdl: a line break above it in a.tdl moves
+    that place, and b.tdl's diagnostics are published again (their own ranges did not change)."""
+    a, b = "file:///a.tdl", "file:///b.tdl"
+    text = "".join(f"robot r{i}:\n    simpleAction go{i}(x):\n        return x\n\n" for i in range(6))
+    state = ServerState(labelled_above=0 if labelled else 10 ** 9)
+    state.python_warnings = False
+    state.open.update({a, b})
+    state.set_text(a, text)
+    state.set_text(b, "robot r3:\n    simpleAction z():\n        pass\n")
+    state.changed_diagnostics(force=[a, b])
+    state.set_text(a, text.replace("robot r0:\n", "robot r0:\n\n", 1))
+    out = state.changed_diagnostics(force=[a])
+    assert b in out
+    related = [d.related_information[0].location.range.start.line for d in out[b] if d.related_information]
+    assert related == [text.split("\n").index("robot r3:") + 1]
