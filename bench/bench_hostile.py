@@ -14,8 +14,12 @@ big input is slower per line). Targets (issue 13): >= 20k lines/s and
 
 The language server (a real `tdl-lsp` over stdio) gets didOpen of a 5 MB document, the time to its
 first publishDiagnostics, then keystrokes, each waiting for the diagnostics of its version: a
-character typed in a line, then Enter (every block after it moves), with the server's CPU time for
-each (from /proc); the same for the tenth-size baseline. The server sends at most 1000 diagnostics
+character typed in a line, then Enter (every block after it moves), then lines typed one after
+another in one block (`--lines`: the block outgrows its room in a labelled document, and the blocks
+after it are placed again, tdl_core.incremental), with the server's CPU time for each (from /proc);
+the same for the tenth-size baseline. `--unlabelled` runs each document a second time with
+`tdl-lsp --labelled-above` past its size (every block after a line break is then a new object),
+for the ratio. The server sends at most 1000 diagnostics
 per file (tdl_lsp.state.MAX_DIAGNOSTICS); `--max-diagnostics 0` measures it sending all of them. Targets: didOpen -> diagnostics <= 5 s, a keystroke <= 200 ms.
 """
 
@@ -88,7 +92,9 @@ def _cpu(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def lsp(kind: str, fraction: float, keystrokes: int, verbose: bool = False, args: tuple[str, ...] = ()) -> None:
+def lsp(kind: str, fraction: float, keystrokes: int, verbose: bool = False, args: tuple[str, ...] = (),
+        typed_lines: int = 60) -> dict:
+    """Prints the figures; returns {(document, series): median ms wall} for the full-size document."""
     import json
 
     from fuzz.lsp_raw import RawServer
@@ -103,6 +109,7 @@ def lsp(kind: str, fraction: float, keystrokes: int, verbose: bool = False, args
             msg["_arrived"] = arrived
             self.messages.put(msg)
 
+    medians = {}
     for label, f in (("baseline 1/10", fraction / 10), ("", fraction)):
         text = (hostile.valid_file(max(1, int(7_400 * f)), 10) if kind == "valid"
                 else hostile.error_in_every_robot(max(1, int(60_000 * f))))
@@ -132,14 +139,20 @@ def lsp(kind: str, fraction: float, keystrokes: int, verbose: bool = False, args
             print(head)
             v = 2
             # A typed character, then Enter (a line break and the indentation an editor adds: every
-            # block after it moves down a line), each in its own series of keystrokes.
-            for what, typed in (("typed character", "z"), ("Enter", "\n        ")):
+            # block after it moves down a line), each in its own series of keystrokes; then lines
+            # typed one after another at one place (each a line break with the line before it).
+            first = min(lines - 2, 100 + 4993 % max(lines - 200, 1))
+            for what, typed, count in (("typed character", "z", keystrokes), ("Enter", "\n        ", keystrokes),
+                                       ("line after line", "        y = 1\n", typed_lines)):
                 walls, cpus, arrivals = [], [], []
-                for k in range(keystrokes):
+                for k in range(count):
                     line = min(lines - 2, 100 + (v * 997) % max(lines - 200, 1))
+                    at = 8
+                    if what == "line after line":
+                        line, at = first + k, 0
                     c0, t = _cpu(s.proc.pid), time.perf_counter()
                     s.notify("textDocument/didChange", {"textDocument": {"uri": uri, "version": v}, "contentChanges": [
-                        {"range": {"start": {"line": line, "character": 8}, "end": {"line": line, "character": 8}},
+                        {"range": {"start": {"line": line, "character": at}, "end": {"line": line, "character": at}},
                          "text": typed}]})
                     m2 = published(v)
                     walls.append((time.perf_counter() - t) * 1000)
@@ -148,15 +161,20 @@ def lsp(kind: str, fraction: float, keystrokes: int, verbose: bool = False, args
                     lines += typed.count("\n")
                     v += 1
                     time.sleep(0.05)
+                ordered = sorted(walls)
                 print(f"    {what:<16} median {statistics.median(walls):6.0f} ms wall ({statistics.median(arrivals):5.0f} ms "
-                      f"until its bytes arrived) / {statistics.median(cpus):5.0f} ms CPU, max {max(walls):6.0f} ms "
+                      f"until its bytes arrived) / {statistics.median(cpus):5.0f} ms CPU, p90 {ordered[int(0.9 * len(walls))]:4.0f}, "
+                      f"max {max(walls):6.0f} ms, {sum(w > 200 for w in walls)} of {len(walls)} over 200 "
                       f"({len(m2['params']['diagnostics'])} published)")
+                if not label:
+                    medians[what] = statistics.median(walls)
                 if verbose:
                     print("      each, ms wall (CPU): " + ", ".join(f"{w:.0f} ({c:.0f})" for w, c in zip(walls, cpus)))
             hwm = int(open(f"/proc/{s.proc.pid}/status").read().split("VmHWM:")[1].split()[0]) // 1024
             print(f"    peak RSS {hwm} MB")
         finally:
             s.kill()
+    return medians
 
 
 def main() -> int:
@@ -166,6 +184,9 @@ def main() -> int:
     ap.add_argument("--keystrokes", type=int, default=7)
     ap.add_argument("--kind", choices=["valid", "errors"], help="the server on one document only")
     ap.add_argument("--max-diagnostics", type=int, help="passed to tdl-lsp (0: it sends every diagnostic)")
+    ap.add_argument("--lines", type=int, default=60, help="lines typed one after another in one block")
+    ap.add_argument("--unlabelled", action="store_true",
+                    help="each document again with its blocks at their text lines, for the ratio")
     ap.add_argument("-v", "--verbose", action="store_true", help="every keystroke's figures")
     args = ap.parse_args()
     if args.only != "lsp":
@@ -173,8 +194,15 @@ def main() -> int:
     if args.only != "check":
         print("tdl-lsp (stdio)")
         for kind in ("valid", "errors") if args.kind is None else (args.kind,):
-            lsp(kind, args.fraction, args.keystrokes, args.verbose,
-                ("--max-diagnostics", str(args.max_diagnostics)) if args.max_diagnostics is not None else ())
+            base = ("--max-diagnostics", str(args.max_diagnostics)) if args.max_diagnostics is not None else ()
+            got = lsp(kind, args.fraction, args.keystrokes, args.verbose, base, args.lines)
+            if args.unlabelled:
+                print(f"  {kind}, unlabelled (--labelled-above {10 ** 9}):")
+                was = lsp(kind, args.fraction, args.keystrokes, args.verbose, base + ("--labelled-above", str(10 ** 9)),
+                          args.lines)
+                print(f"  {kind}: median keystroke, labelled / unlabelled: "
+                      + ", ".join(f"{what} {got[what]:.0f} / {was[what]:.0f} ms ({got[what] / was[what]:.2f})"
+                                  for what in got))
     return 0
 
 
