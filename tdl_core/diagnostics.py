@@ -87,23 +87,37 @@ def sorted_diagnostics(ds) -> list[Diagnostic]:
     return out
 
 
-def sorted_after_edit(old_in: list[Diagnostic], old_out: list[Diagnostic], new_in: list[Diagnostic],
-                      shared: tuple[int, int]) -> list[Diagnostic] | None:
-    """`sorted_diagnostics(new_in)` from `old_out` (= sorted_diagnostics(old_in)), when an edit
-    replaced a few diagnostics (a keystroke): those gone are taken out of the sorted list and the new
-    ones inserted where the sort puts them, instead of sorting 60k again. `shared`: (i, j), the first
-    i and last j elements of both inputs are the same objects. The same list, ties included: None
-    (sort it all) when something could order differently - an object twice, the diagnostics both
-    inputs hold in another relative order, a new one whose key equals another's, many changes."""
-    i, j = shared
-    old_mid, new_mid = old_in[i:len(old_in) - j], new_in[i:len(new_in) - j]
-    old_ids, new_ids = set(map(id, old_mid)), set(map(id, new_mid))
-    if len(old_ids) != len(old_mid) or len(new_ids) != len(new_mid):
+def sorted_after_parts(old_parts: tuple[list, ...], old_out: list[Diagnostic],
+                       new_parts: tuple[list, ...]) -> list[Diagnostic] | None:
+    """`sorted_diagnostics` of the concatenation of `new_parts` from `old_out`, the sorted
+    concatenation of `old_parts` (a file's document diagnostics, then its workspace ones), when an
+    edit replaced a few diagnostics (a keystroke): those gone are taken out of the sorted list and
+    the new ones inserted where the sort puts them, instead of sorting 60k again. Each part's two
+    versions share their ends (the same objects), so what an edit replaced is found part by part
+    (shared ends: in C), not in the one middle from the first part's change to the last part's. The
+    same list, ties included: None (sort it all) when something could order differently - an object
+    twice, one both gone and new, a new one whose key equals another's, many changes."""
+    from .incremental import shared_ends  # (incremental imports this module)
+
+    gone: list[Diagnostic] = []
+    came: list[Diagnostic] = []
+    for old, new in zip(old_parts, new_parts):
+        i, j = shared_ends(old, new)
+        gone.extend(old[i:len(old) - j])
+        came.extend(new[i:len(new) - j])
+    if len({id(d) for d in gone}) != len(gone) or len({id(d) for d in came}) != len(came):
         return None
-    if list(filter(new_ids.__contains__, map(id, old_mid))) != list(filter(old_ids.__contains__, map(id, new_mid))):
-        return None  # the kept ones reordered: ties among them could sort otherwise
-    gone = [d for d in old_mid if id(d) not in new_ids]
-    came = [d for d in new_mid if id(d) not in old_ids]
+    if not gone or not came:
+        return sorted_after_splice(old_out, gone, came)
+    came_ids = {id(d) for d in came}
+    if any(id(d) in came_ids for d in gone):
+        return None  # one object in both (moved between parts, or within one): sort it all
+    return sorted_after_splice(old_out, gone, came)
+
+
+def sorted_after_splice(old_out: list[Diagnostic], gone: list[Diagnostic], came: list[Diagnostic]) -> list[Diagnostic] | None:
+    """`old_out` (sorted) without `gone` and with `came` where the sort puts them; None (sort it
+    all) when there are many, or a new one ties with a kept one (the input order would decide)."""
     if len(gone) + len(came) > 256:
         return None
     out = list(old_out)

@@ -14,7 +14,7 @@ from typing import NamedTuple
 from functools import cached_property
 
 from . import checks
-from .diagnostics import Diagnostic, sorted_after_edit, sorted_diagnostics
+from .diagnostics import Diagnostic, sorted_after_parts, sorted_diagnostics
 from .model import ActionRef, CompositeTask, Document, Robot, SimpleAction, Task
 from .incremental import IncrementalParser, _fast_shift, moved_ends, shared_ends  # noqa: F401 (shared_ends: tdl_lsp imports it from here)
 from .parser import normalize_line_breaks, parse_document
@@ -419,9 +419,12 @@ class _Index:
     @staticmethod
     def _robots_by_name_after_edit(previous: "_Index", robot_parts: tuple, replaced: list[int]) -> dict | None:
         """`robots_by_name` from the previous version's when a few robots of the documents at
-        `replaced` differ, each in place of one that had its name (a keystroke; robots keep their
-        names): only those names' lists are made again. None otherwise."""
+        `replaced` differ (a keystroke): only those robots' names' lists are made again. A robot
+        in place of one of its name takes its place; one of a name none of those had goes where the
+        whole build puts it, in workspace order (the documents in order, each one's robots by
+        position). None when many differ."""
         by_name = dict(previous.robots_by_name)
+        part_of = None  # file -> its part's place (for the workspace order)
         for k in replaced:
             before, part = previous.robot_parts[k], robot_parts[k]
             i, j = part._edit_of(before)
@@ -432,8 +435,12 @@ class _Index:
             for name in {r.name for r in gone} | {r.name for r in came}:
                 was = by_name.get(name, ())
                 at = next((n for n, r in enumerate(was) if id(r) in gone_ids), None)
-                if at is None:
-                    return None  # a name no robot of those had: where would it go? (the whole build)
+                if at is None:  # a name no robot of those had: after the robots before them
+                    if part_of is None:
+                        part_of = {p.file: n for n, p in enumerate(robot_parts)}
+                    first = came[0].range.start if came else None
+                    at = len(was) if first is None else bisect.bisect_left(
+                        was, (k, first), key=lambda r: (part_of.get(r.file, -1), r.range.start))
                 kept = [r for r in was if id(r) not in gone_ids]
                 lst = kept[:at] + [r for r in came if r.name == name] + kept[at:]
                 if lst:
@@ -853,16 +860,17 @@ class Workspace:
         files = [file] if file is not None else list(self._docs)
         out = {}
         for f in files:
-            ds = self._doc_diags.get(f, []) + self._workspace_diagnostics.get(f, [])
-            # A large file's list from its last one (diagnostics.sorted_after_edit: a keystroke
+            parts = (self._doc_diags.get(f, []), self._workspace_diagnostics.get(f, []))
+            ds = parts[0] + parts[1]
+            # A large file's list from its last one (diagnostics.sorted_after_parts: a keystroke
             # replaces a few of 60k), else sorted.
             last = self._sorted.get(f)
             result = None
             if last is not None and len(ds) > 256:
-                result = sorted_after_edit(last[0], last[1], ds, shared_ends(last[0], ds))
+                result = sorted_after_parts(last[0], last[1], parts)
             if result is None:
                 result = sorted_diagnostics(ds)
-            self._sorted[f] = (ds, result)
+            self._sorted[f] = (parts, result)
             out[f] = list(result)
         return out
 

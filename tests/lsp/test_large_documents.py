@@ -101,9 +101,11 @@ def test_linting_an_edit_gives_what_the_whole_lint_gives(monkeypatch, budgeted):
     assert pending_moves > 3 if budgeted else pending_moves == 0  # (moved while a lint was still pending)
 
 
-def test_an_edited_workspace_index_is_a_fresh_one(monkeypatch):
+@pytest.mark.parametrize("labelled", [False, True], ids=["text-lines", "labelled"])
+def test_an_edited_workspace_index_is_a_fresh_one(monkeypatch, labelled):
     """_DocIndex.impls, _Index.robots_by_name and the capability sets updated for the robots an edit
-    changed (or moved) are those a fresh Workspace builds (the same lists, in the same order)."""
+    changed (or moved) are those a fresh Workspace builds (the same lists, in the same order);
+    labelled (every document's blocks at labels), at the lines the labels stand for."""
     from tdl_core import workspace as W
 
     rnd = random.Random(5)
@@ -123,16 +125,22 @@ def test_an_edited_workspace_index_is_a_fresh_one(monkeypatch):
 
     def view(ws: Workspace):
         ix = ws._index
-        key = lambda r: (r.file, r.range.start.line)  # noqa: E731
-        return ({k: [(key(r), a.name, a.range.start.line) for r, a in v] for k, v in ix.impls.items() if v},
+
+        def line(file: str, n: int) -> int:
+            line_map = ws.document(file).line_map
+            return n if line_map is None else line_map.real(n)
+
+        key = lambda r: (r.file, line(r.file, r.range.start.line))  # noqa: E731
+        return ({k: [(key(r), a.name, line(r.file, a.range.start.line)) for r, a in v] for k, v in ix.impls.items() if v},
                 {k: [key(r) for r in v] for k, v in ix.robots_by_name.items()},
                 {k: sorted(v) for k, v in ix.capability.items()}, ix.action_names,
-                [(d.file, d.code, d.message, d.range) for d in ws.all_diagnostics()])
+                [(d.file, d.code, d.message, line(d.file, d.range.start.line), d.range.start.column,
+                  line(d.file, d.range.end.line), d.range.end.column) for d in ws.all_diagnostics()])
 
     for _ in range(30):
         files = {f"file:///f{k}.tdl": [robot() for _ in range(rnd.randint(1, 12))] for k in range(rnd.randint(1, 3))}
         files["file:///t.tdl"] = ["compositeTask C():\n    task t():\n        a1(x):\n    task u():\n        b2(x, y):\n"]
-        ws = Workspace()
+        ws = Workspace(labelled_above=0 if labelled else None)
         for f, bl in files.items():
             ws.set_document(f, "".join(bl))
         ws.all_diagnostics()
@@ -262,7 +270,7 @@ def test_a_large_edited_document_is_what_a_fresh_workspace_makes_of_it(monkeypat
 
     unstructure = default_converter().unstructure
     used = {"parse": 0, "sort": 0}
-    parse_edit, sorted_after_edit = IncrementalParser._parse_edit, diagnostics.sorted_after_edit
+    parse_edit, sorted_after_parts = IncrementalParser._parse_edit, diagnostics.sorted_after_parts
 
     def counting_parse(self, *args):
         out = parse_edit(self, *args)
@@ -270,12 +278,12 @@ def test_a_large_edited_document_is_what_a_fresh_workspace_makes_of_it(monkeypat
         return out
 
     def counting_sort(*args):
-        out = sorted_after_edit(*args)
+        out = sorted_after_parts(*args)
         used["sort"] += out is not None
         return out
 
     monkeypatch.setattr(IncrementalParser, "_parse_edit", counting_parse)
-    monkeypatch.setattr("tdl_core.workspace.sorted_after_edit", counting_sort)
+    monkeypatch.setattr("tdl_core.workspace.sorted_after_parts", counting_sort)
     rnd = random.Random(13)
     uri = "file:///big.tdl"
     tasks = "file:///tasks.tdl"
@@ -355,29 +363,32 @@ def test_a_diagnostic_json_is_what_cattrs_and_json_give():
 
 
 def test_a_sorted_list_after_an_edit_is_the_plain_sort():
-    """diagnostics.sorted_after_edit (a few diagnostics taken out of the last sorted list, a few put
-    in) gives sorted_diagnostics of the new list, ties included, or None."""
-    from tdl_core.diagnostics import sorted_after_edit
-    from tdl_core.workspace import shared_ends
+    """diagnostics.sorted_after_parts (a few diagnostics taken out of the last sorted list, a few put
+    in, found part by part) gives sorted_diagnostics of the new parts' concatenation, ties included,
+    or None."""
+    from tdl_core.diagnostics import sorted_after_parts
 
     rnd = random.Random(7)
     spliced = 0
     for _ in range(600):
-        old = [_diagnostic(rnd) for _ in range(rnd.randint(0, 80))]
-        new = list(old)
+        old = ([_diagnostic(rnd) for _ in range(rnd.randint(0, 60))], [_diagnostic(rnd) for _ in range(rnd.randint(0, 30))])
+        new = (list(old[0]), list(old[1]))
         for _ in range(rnd.randint(0, 4)):
-            op, k = rnd.random(), rnd.randint(0, len(new))
-            if op < 0.4 and k < len(new):
-                new[k] = _diagnostic(rnd)
+            part = new[rnd.randrange(2)]
+            op, k = rnd.random(), rnd.randint(0, len(part))
+            if op < 0.4 and k < len(part):
+                part[k] = _diagnostic(rnd)
             elif op < 0.7:
-                new.insert(k, _diagnostic(rnd))
-            elif op < 0.9 and k < len(new):
-                del new[k]
-            elif len(new) > 2:
-                new[0], new[-1] = new[-1], new[0]  # (kept ones in another order)
-        got = sorted_after_edit(old, sorted_diagnostics(old), new, shared_ends(old, new))
+                part.insert(k, _diagnostic(rnd))
+            elif op < 0.8 and k < len(part):
+                del part[k]
+            elif op < 0.9 and new[0] and new[1]:
+                new[1].insert(0, new[0].pop())  # (a kept one moved to the other part)
+            elif len(part) > 2:
+                part[0], part[-1] = part[-1], part[0]  # (kept ones in another order)
+        got = sorted_after_parts(old, sorted_diagnostics(old[0] + old[1]), new)
         if got is not None:
-            assert _same(got, sorted_diagnostics(new))
+            assert _same(got, sorted_diagnostics(new[0] + new[1]))
             spliced += old != new
     assert spliced > 150
 
