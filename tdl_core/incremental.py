@@ -138,17 +138,16 @@ def _top_level_starts_after_edit(old: str, old_starts: _Starts, text: str) -> _S
 
 def _starts_after_edit(old: str, old_starts: _Starts, text: str):
     """(starts, k, rest, dl, delta) for `_top_level_starts_after_edit`: the new starts, the number of
-    starts kept as they were (k >= 1: the first k, so blocks 0 .. k-2 are unchanged), the first old
+    starts kept as they were (the first k, so blocks 0 .. k-2 are unchanged; 0 when the first
+    block's line is edited, or a comment above it), the first old
     start after the edited lines (old_starts[rest:] are new starts[len(starts) - (len(old_starts) -
     rest):], moved by dl lines and delta characters; their blocks' texts are unchanged). None when
-    the first block's line is edited or the first item is indented (scan it all)."""
+    the first item is indented (scan it all)."""
     p = _common_prefix(old, text)
     s = _common_suffix(old, text, min(len(old), len(text)) - p)
     a = text.rfind("\n", 0, p) + 1  # the start of the first edited line
     old_lines, old_offsets = old_starts.lines, old_starts.offsets
-    k = bisect.bisect_left(old_offsets, a)  # starts before a: kept
-    if k == 0:
-        return None  # the first block's line is edited (or one comes before it): scan it all
+    k = bisect.bisect_left(old_offsets, a)  # starts before a: kept (none: the first block's line is edited)
     nl = old.find("\n", len(old) - s)  # the old text's first line wholly after the edit starts after it
     if nl == -1:
         e_old = len(old) + 1
@@ -157,7 +156,7 @@ def _starts_after_edit(old: str, old_starts: _Starts, text: str):
     delta = len(text) - len(old)
     e_new = e_old + delta
     lines, offsets = old_lines[:k], old_offsets[:k]
-    line, pos = lines[-1], offsets[-1]
+    line, pos = (lines[-1], offsets[-1]) if k else (0, 0)
     line += text.count("\n", pos, a)
     pos = a
     for m in _COLUMN_0.finditer(text, a, min(e_new, len(text))):
@@ -166,10 +165,16 @@ def _starts_after_edit(old: str, old_starts: _Starts, text: str):
         pos = at
         end = text.find("\n", at)
         stripped = text[at: end if end != -1 else len(text)].rstrip(" \t\f\r")
-        if layout._could_start_item(stripped):
+        if not offsets or layout._could_start_item(stripped):  # (the first item starts a block, as in _top_level_starts)
             lines.append(line)
             offsets.append(at)
     rest = bisect.bisect_left(old_offsets, e_old)
+    if k == 0 and rest == 0 and offsets and old_offsets:
+        # The old first block was one by being first (any column-0 line is): now it must be one
+        # by its own content, as every block after the first.
+        end = old.find("\n", old_offsets[0])
+        if not layout._could_start_item(old[old_offsets[0]: end if end != -1 else len(old)].rstrip(" \t\f\r")):
+            return None
     dl = 0
     if rest < len(old_offsets):
         dl = text.count("\n", a, e_new) - old.count("\n", a, e_old)
@@ -182,7 +187,7 @@ def _starts_after_edit(old: str, old_starts: _Starts, text: str):
         else:
             offsets.extend([at + delta for at in old_offsets[rest:]])
     first_content = _FIRST_CONTENT.search(text)
-    if first_content is None or first_content.start() != offsets[0]:
+    if not offsets or first_content is None or first_content.start() != offsets[0]:
         return None
     return _Starts(lines, offsets), k, rest, dl, delta
 
@@ -395,8 +400,7 @@ class IncrementalParser:
 
     def _parse_edit(self, file: str, text: str, last: _Last, starts, k: int, rest: int, dl: int,
                     delta: int) -> Document | None:
-        """The parse of an edited text from the previous version's, when the edit's lines are after
-        the first block's header (`_starts_after_edit`): the blocks before the edited lines are the
+        """The parse of an edited text from the previous version's (`_starts_after_edit`): the blocks before the edited lines are the
         previous version's (the same objects), those after them too (shifted when lines were added or
         removed: their texts are the same), and only the blocks between are looked up or parsed. The
         same Document as the whole loop of `parse` gives; the counts of the previous version's
@@ -405,7 +409,8 @@ class IncrementalParser:
         blocks differ (the caller parses as before)."""
         n_old, n_new = len(last.starts), len(starts)
         tail = n_old - rest  # blocks after the edited lines: the same texts
-        lo, new_hi, old_hi = k - 1, n_new - tail, rest  # the blocks that may differ: new [lo, new_hi), old [lo, old_hi)
+        # the blocks that may differ: new [lo, new_hi), old [lo, old_hi) (from the first: its line was edited)
+        lo, new_hi, old_hi = max(k - 1, 0), n_new - tail, rest
         if new_hi - lo > max(2, n_new // 5) or old_hi < lo:
             return None
         labels = None

@@ -110,7 +110,8 @@ class LineMap:
     line break typed above 60k blocks leaves them the same objects, at the same model lines, and only
     this map changes: model line `labels[b] + k` is text line `lines[b] + k`. Labels grow with the
     blocks, as the text's lines do, so model positions compare as text positions do (sorting, ranges
-    containing a position). Lines before the first block are their own. A consumer converts at its
+    containing a position). Lines before the first block (comments) are placed as the first block's
+    (that block's label may be what its line was before lines were added above it). A consumer converts at its
     edge, as it converts columns (`real`/`model`); a Document without a LineMap needs none."""
 
     __slots__ = ("labels", "lines")
@@ -120,13 +121,13 @@ class LineMap:
 
     def real(self, line: int) -> int:
         """The text line of a model line."""
-        b = bisect.bisect_right(self.labels, line) - 1
-        return line if b < 0 else self.lines[b] + (line - self.labels[b])
+        b = max(bisect.bisect_right(self.labels, line) - 1, 0)
+        return self.lines[b] + (line - self.labels[b])
 
     def model(self, line: int) -> int:
         """The model line of a text line."""
-        b = bisect.bisect_right(self.lines, line) - 1
-        return line if b < 0 else self.labels[b] + (line - self.lines[b])
+        b = max(bisect.bisect_right(self.lines, line) - 1, 0)
+        return self.labels[b] + (line - self.lines[b])
 
     def real_position(self, pos: Position) -> Position:
         return Position(self.real(pos.line), pos.column)

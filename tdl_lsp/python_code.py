@@ -151,6 +151,10 @@ def _at(state: ServerState, uri: str, pos: Position) -> tuple[Virtual, int, int]
         return None
     v = virtual_module(*hit)
     line, col = v.to_virtual(pos)
+    # (a cursor past the end of a line's text, in its indentation: jedi wants a column on the line)
+    lines = v.source.split("\n")
+    if 0 < line <= len(lines):
+        col = min(col, len(lines[line - 1]))
     return v, line, col
 
 

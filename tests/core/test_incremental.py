@@ -97,23 +97,25 @@ def test_block_starts_after_an_edit_equal_a_whole_scan() -> None:
     base = (SAMPLE.replace("\t", "    ") + "\n# c\n\n  robot x:\n\trobot y:\n" + SAMPLE
             + "robot r:\n    simpleAction go()\n        pass\n")
     alphabet = ["\n", " ", "\t", "#", "r", "robot z:\n", "compositeTask Q():\n", "\n\n", ":", "x", "\r\n", "\f"]
-    text, used = base, 0
+    bases = [base, "not an item\n" + base]  # (a first line that is a block by being first, not by its content)
+    text, used, first = base, 0, 0
     for trial in range(2000):
-        old = text if trial % 40 else base
+        old = text if trial % 40 else bases[trial // 40 % 2]
         starts = _top_level_starts(old)
         if starts is None:
             text = base
             continue
         text = old
         for _ in range(rng.randint(1, 2)):
-            i = rng.randint(0, len(text))
+            i = rng.randint(0, len(text)) if rng.random() < 0.8 else rng.randint(0, 12)  # (the first line, often)
             j = min(len(text), i + rng.choice([0, 0, 1, 2, 5, 30]))
             text = text[:i] + "".join(rng.choice(alphabet) for _ in range(rng.choice([0, 1, 1, 2, 4]))) + text[j:]
         got = _top_level_starts_after_edit(old, starts, text)
         if got is not None:
             used += 1
+            first += text[:12] != old[:12]
             assert got == _top_level_starts(text), (old, text)
-    assert used > 1000  # the edited scan was the one compared, mostly
+    assert used > 1000 and first > 100  # the edited scan was the one compared, mostly; edits of the first line too
 
 
 def _shift_sources() -> list[str]:

@@ -102,7 +102,7 @@ def test_line_map_conversions() -> None:
 def _random_edits(text: str, rnd: random.Random, n: int):
     for k in range(n):
         lines = text.split("\n")
-        i = rnd.randrange(2, len(lines))  # (line 0 and 1: the first block's header, parsed whole)
+        i = rnd.randrange(0, len(lines))
         c = rnd.random()
         if c < 0.4:
             at = rnd.randrange(len(lines[i]) + 1)

@@ -47,10 +47,12 @@ def _robot(rnd: random.Random, i: int) -> str:
 
 def _edit(text: str, rnd: random.Random) -> str:
     lines = text.split("\n")
-    i = rnd.randrange(1, len(lines))
+    i = rnd.randrange(len(lines))
     c = rnd.random()
-    if c < 0.45:  # a line break, mostly in the first robots (everything after it moves)
-        i = rnd.randrange(1, min(len(lines), 30)) if rnd.random() < 0.6 else i
+    if c < 0.05:  # a comment above everything
+        lines.insert(0, "# a comment")
+    elif c < 0.45:  # a line break, mostly in the first robots (everything after it moves)
+        i = rnd.randrange(0, min(len(lines), 30)) if rnd.random() < 0.6 else i
         at = rnd.randrange(len(lines[i]) + 1)
         lines[i] = lines[i][:at] + "\n" + (" " * 8 if rnd.random() < 0.5 else "") + lines[i][at:]
     elif c < 0.6:
@@ -123,7 +125,8 @@ def test_a_labelled_document_answers_as_one_read_at_its_text_lines(seed: int) ->
                                                                  character=d["range"]["end"]["character"])),
                                 message=d["message"], code=d.get("code"), data=d.get("data"))
                  for d in want.get(URI, [])][:20]
-        a, b = _answers(labelled, URI, positions, shown), _answers(plain, URI, positions, shown)
+        b = _answers(plain, URI, positions, shown)
+        a = _answers(labelled, URI, positions, shown)
         for key in b:
             assert a[key] == b[key], f"step {step}: {key} differs ({positions[key] if isinstance(key, int) else ''})"
         positions = _positions(TASK_TEXT, rnd, 6)  # (definitions and references from the task file: into robots.tdl)
