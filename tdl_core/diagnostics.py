@@ -5,6 +5,7 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass, field
 from enum import Enum
+from itertools import repeat
 from operator import attrgetter
 from typing import Any
 
@@ -99,42 +100,66 @@ def sorted_after_parts(old_parts: tuple[list, ...], old_out: list[Diagnostic],
     twice, one both gone and new, a new one whose key equals another's, many changes."""
     from .incremental import shared_ends  # (incremental imports this module)
 
-    gone: list[Diagnostic] = []
-    came: list[Diagnostic] = []
-    for old, new in zip(old_parts, new_parts):
+    old_mid: list[Diagnostic] = []
+    new_mid: list[Diagnostic] = []
+    part_of: dict[int, int] = {}  # id -> the part of old_mid it is in
+    for k, (old, new) in enumerate(zip(old_parts, new_parts)):
         i, j = shared_ends(old, new)
-        gone.extend(old[i:len(old) - j])
-        came.extend(new[i:len(new) - j])
-    if len({id(d) for d in gone}) != len(gone) or len({id(d) for d in came}) != len(came):
+        mid = old[i:len(old) - j]
+        part_of.update(zip(map(id, mid), repeat(k)))
+        old_mid.extend(mid)
+        mid = new[i:len(new) - j]
+        if any(part_of.get(id(d), k) != k for d in mid):
+            return None  # one moved to another part: its place among the parts' ends differs
+        new_mid.extend(mid)
+    old_ids, new_ids = set(map(id, old_mid)), set(map(id, new_mid))
+    if len(old_ids) != len(old_mid) or len(new_ids) != len(new_mid):
         return None
-    if not gone or not came:
-        return sorted_after_splice(old_out, gone, came)
-    came_ids = {id(d) for d in came}
-    if any(id(d) in came_ids for d in gone):
-        return None  # one object in both (moved between parts, or within one): sort it all
+    if list(filter(new_ids.__contains__, map(id, old_mid))) != list(filter(old_ids.__contains__, map(id, new_mid))):
+        return None  # the kept ones reordered: ties among them could sort otherwise
+    gone = [d for d in old_mid if id(d) not in new_ids]
+    came = [d for d in new_mid if id(d) not in old_ids]
     return sorted_after_splice(old_out, gone, came)
 
 
 def sorted_after_splice(old_out: list[Diagnostic], gone: list[Diagnostic], came: list[Diagnostic]) -> list[Diagnostic] | None:
     """`old_out` (sorted) without `gone` and with `came` where the sort puts them; None (sort it
-    all) when there are many, or a new one ties with a kept one (the input order would decide)."""
-    if len(gone) + len(came) > 256:
+    all) when there are very many, or a new one ties with a kept one or another new one (the input
+    order would decide). A few gone are found by bisection, more by one pass; the new ones are
+    merged in one pass of slices (a line break that places a few hundred labelled blocks again
+    replaces as many diagnostics: inserting them one by one moved 120k pointers each time)."""
+    if len(gone) + len(came) > 8192:
         return None
-    out = list(old_out)
-    at = []
-    for d in gone:
-        k = bisect.bisect_left(out, sort_key(d), key=sort_key)
-        while k < len(out) and out[k] is not d:
-            k += 1
-        if k == len(out):
-            return None  # (not expected: old_out is old_in sorted)
-        at.append(k)
-    for k in sorted(at, reverse=True):
-        del out[k]
-    for d in sorted_diagnostics(came):  # (stable: equal keys keep their input order)
-        key = sort_key(d)
-        k = bisect.bisect_left(out, key, key=sort_key)
+    if len(gone) <= 32:
+        out = list(old_out)
+        at = []
+        for d in gone:
+            k = bisect.bisect_left(out, sort_key(d), key=sort_key)
+            while k < len(out) and out[k] is not d:
+                k += 1
+            if k == len(out):
+                return None  # (not expected: old_out is old_in sorted)
+            at.append(k)
+        for k in sorted(at, reverse=True):
+            del out[k]
+    else:
+        gone_ids = {id(d) for d in gone}
+        out = [d for d in old_out if id(d) not in gone_ids]
+        if len(out) != len(old_out) - len(gone):
+            return None  # (not expected: each of gone is once in old_out)
+    if not came:
+        return out
+    new = sorted_diagnostics(came)  # (stable: equal keys keep their input order)
+    keys = [sort_key(d) for d in new]
+    if any(a == b for a, b in zip(keys, keys[1:])):
+        return None
+    merged, prev = [], 0
+    for d, key in zip(new, keys):
+        k = bisect.bisect_left(out, key, lo=prev, key=sort_key)
         if k < len(out) and sort_key(out[k]) == key:
             return None  # a tie with a kept one: the input order decides; sort it all
-        out.insert(k, d)
-    return out
+        merged.extend(out[prev:k])
+        merged.append(d)
+        prev = k
+    merged.extend(out[prev:])
+    return merged

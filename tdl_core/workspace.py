@@ -20,7 +20,7 @@ from .incremental import IncrementalParser, _fast_shift, moved_ends, shared_ends
 from .parser import normalize_line_breaks, parse_document
 
 
-FEW = 256
+FEW = 1024
 """How many robots of a document an edit may replace for the index to splice its lists, not build
 them again (a keystroke replaces one; a line break in a labelled document may place a few dozen
 again: incremental.IncrementalParser._window_labels)."""

@@ -649,7 +649,7 @@ def lint_document(doc: Document | None, moved=None) -> list[Diagnostic]:
 # After this many versions made by `_lint_edit` (whose block cache keeps the blocks of the robots it
 # replaced), the next version is linted by the whole pass, which keeps only the blocks in use.
 LINT_EDITS_MAX = 200
-LINT_EDIT_ROBOTS = 256
+LINT_EDIT_ROBOTS = 1024
 """How many robots an edit may replace for `_lint_edit` (see tdl_core.workspace.FEW)."""
 
 

@@ -17,8 +17,8 @@ from tdl_lsp.server import TdlServer
 from tdl_lsp.state import ServerState, _lint_key, _merged
 
 
-def _diagnostic(rnd: random.Random) -> Diagnostic:
-    a = Position(rnd.randint(0, 5), rnd.randint(0, 3))
+def _diagnostic(rnd: random.Random, lines: int = 5) -> Diagnostic:
+    a = Position(rnd.randint(0, lines), rnd.randint(0, 3))
     b = Position(a.line + rnd.randint(0, 1), rnd.randint(0, 3))
     return Diagnostic(rnd.choice(["TDL001", "TDL204", "TDL101"]), rnd.choice(list(Severity)), rnd.choice("abc"),
                       rnd.choice(["f", "f", "g"]), Range(a, b))
@@ -369,17 +369,20 @@ def test_a_sorted_list_after_an_edit_is_the_plain_sort():
     from tdl_core.diagnostics import sorted_after_parts
 
     rnd = random.Random(7)
-    spliced = 0
-    for _ in range(600):
-        old = ([_diagnostic(rnd) for _ in range(rnd.randint(0, 60))], [_diagnostic(rnd) for _ in range(rnd.randint(0, 30))])
+    spliced = many = 0
+    for trial in range(750):
+        size = 1 if trial % 5 else 6  # (every fifth: long lists and tens of changes, merged in one pass)
+        spread = 5 if size == 1 else 100_000  # (few ties among many)
+        old = ([_diagnostic(rnd, spread) for _ in range(rnd.randint(0, 60 * size))],
+               [_diagnostic(rnd, spread) for _ in range(rnd.randint(0, 30 * size))])
         new = (list(old[0]), list(old[1]))
-        for _ in range(rnd.randint(0, 4)):
+        for _ in range(rnd.randint(0, 4) if size == 1 else rnd.randint(90, 160)):
             part = new[rnd.randrange(2)]
-            op, k = rnd.random(), rnd.randint(0, len(part))
+            op, k = rnd.random() * (1 if size == 1 else 0.8), rnd.randint(0, len(part))
             if op < 0.4 and k < len(part):
-                part[k] = _diagnostic(rnd)
+                part[k] = _diagnostic(rnd, spread)
             elif op < 0.7:
-                part.insert(k, _diagnostic(rnd))
+                part.insert(k, _diagnostic(rnd, spread))
             elif op < 0.8 and k < len(part):
                 del part[k]
             elif op < 0.9 and new[0] and new[1]:
@@ -390,7 +393,8 @@ def test_a_sorted_list_after_an_edit_is_the_plain_sort():
         if got is not None:
             assert _same(got, sorted_diagnostics(new[0] + new[1]))
             spliced += old != new
-    assert spliced > 150
+            many += size > 1
+    assert spliced > 150 and many > 20
 
 
 def test_the_documented_tdl003_is_what_the_server_says():
