@@ -418,7 +418,7 @@ class IncrementalParser:
             if self.labelled_above is None or n_new <= self.labelled_above // 2:
                 return None  # (it shrank: parsed whole, unlabelled)
             labels, w = self._window_labels(text, starts, last, lo, new_hi, old_hi)
-            new_hi, old_hi, tail = new_hi + w, old_hi + w, tail - w
+            new_hi, old_hi = new_hi + w, old_hi + w
             dl = 0  # the blocks after these keep their labels: the same objects
         elif self.labelled_above is not None and n_new > 2 * self.labelled_above:
             return None  # it grew: parsed whole, labelled
@@ -603,12 +603,6 @@ def _shifted(entry: _Entry, dl: int) -> _Entry:
                   _fast_shift(composites, dl) if composites else composites,
                   () if not diags else (_SHIFT_DIAGNOSTIC(diags[0], dl),) if len(diags) == 1 else
                   tuple([_fast_shift(d, dl) for d in diags]))
-
-
-def _shifted_now(entry: _Entry, dl: int) -> _Entry:
-    """`_shifted`, every object made now."""
-    return _Entry(entry.line + dl, _fast_shift(entry.robots, dl), _fast_shift(entry.composites, dl),
-                  _fast_shift(entry.diagnostics, dl))
 
 
 def _shift_diag(d: Diagnostic, dl: int) -> Diagnostic:

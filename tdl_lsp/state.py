@@ -21,7 +21,7 @@ from pygls.uris import from_fs_path
 from tdl_core import Diagnostic, Range, Severity, Workspace
 from tdl_core.files import read_text
 from tdl_core.project import in_workspace, workspace_files
-from tdl_core.text import LineIndex, LineMap, Position
+from tdl_core.text import LineIndex, LineMap, Position, model_line, real_line
 from tdl_core.workspace import shared_ends
 
 log = logging.getLogger("tdl_lsp")
@@ -96,11 +96,11 @@ class Lines:
 
     def line_text(self, line: int) -> str:
         """The text of a model line."""
-        return self.index.line_text(line if self.line_map is None else self.line_map.real(line))
+        return self.index.line_text(real_line(self.line_map, line))
 
     def to_lsp(self, pos: Position) -> lsp.Position:
         col = pos.column
-        n = pos.line if self.line_map is None else self.line_map.real(pos.line)
+        n = real_line(self.line_map, pos.line)
         if not self.ascii:
             line = self._line(n)
             if not line.isascii() and self.encoding != "utf-32":
@@ -119,8 +119,7 @@ class Lines:
                 units += _units(line[i], self.encoding)
                 i += 1
             col = i
-        n = pos.line if self.line_map is None else self.line_map.model(pos.line)
-        return Position(n, min(col, len(line)))
+        return Position(model_line(self.line_map, pos.line), min(col, len(line)))
 
 
 def _same_lines(a: LineMap | None, b: LineMap | None) -> bool:
@@ -546,7 +545,8 @@ class ServerState:
         for uri, diags in all_diags.items():
             diags = self._with_internal_error(uri, self.shown(uri, self.file_diagnostics(uri, diags)))
             last = self.published.get(uri)  # (the diagnostics, their comparison key, line map) last published
-            line_map = self.lines(uri).line_map
+            doc = self._ws.document(uri)
+            line_map = doc.line_map if doc is not None else None
             if last is not None and not _same_lines(last[2], line_map):  # (the same objects at other lines)
                 last = None
             if last is not None:
